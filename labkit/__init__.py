@@ -1,0 +1,26 @@
+"""labkit: proppant-conductivity lab data (API RP 19D / ISO 13503-5).
+
+``import labkit`` is cheap: submodules (and pandas, xarray, pint, CoolProp
+behind them) load on first use, e.g. ``labkit.fluids.viscosity`` or
+``from labkit.io import read_log``.
+"""
+from __future__ import annotations
+
+import importlib
+
+__version__ = "0.1.0"
+
+_SUBMODULES = {
+    "units", "io", "fluids", "config", "reduction", "models", "validation",
+    "report", "catalog", "datasets", "cli",
+}
+
+
+def __getattr__(name):
+    if name in _SUBMODULES:
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module 'labkit' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | _SUBMODULES)

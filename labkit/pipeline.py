@@ -1,0 +1,119 @@
+"""Processing one log file end to end: read, reduce, write ``records.nc``, ``stages.csv``, ``qc.json``.
+
+The CLI (``labkit process``), the catalog's batch reprocessing and the dashboard
+all call :func:`process_file`; the raw file is only ever read.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+
+__all__ = ["process_file", "default_out_dir", "format_stage_table", "OUTPUT_FILES"]
+
+OUTPUT_FILES = ("records.nc", "stages.csv", "qc.json")
+
+
+def default_out_dir(log_path) -> Path:
+    """``<log folder>/<log name without extensions>_processed``."""
+    p = Path(log_path)
+    name = p.name
+    for suffix in (".gz", ".csv", ".tsv", ".txt", ".dat"):
+        if name.lower().endswith(suffix):
+            name = name[: -len(suffix)]
+    return p.parent / f"{name}_processed"
+
+
+def _json_default(value):
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.floating,)):
+        return None if not np.isfinite(value) else float(value)
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)
+
+
+def _clean(obj):
+    """Replace NaN/inf by None so that qc.json is strict JSON."""
+    if isinstance(obj, float):
+        return obj if np.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+def process_file(log_path, *, config=None, out_dir=None, viscosity_method=None, salinity=None,
+                 skip_bad_rows=False, column_map=None, decimal=None, write=True, data=None, name=None):
+    """Read and reduce one log; write the three output files unless ``write`` is False.
+
+    Returns ``(result, out_dir)`` with a :class:`labkit.reduction.ReductionResult`.
+    """
+    from .config import RunConfig
+    from .io import atomic_write_text, read_log, write_csv, write_netcdf
+    from .reduction import reduce_run
+
+    config = config or RunConfig.from_dict({})
+    if viscosity_method:
+        config = config.override("fluid", "viscosity_method", viscosity_method)
+    if salinity is not None:
+        config = config.override("fluid", "salinity_wt_percent", float(salinity))
+    ds, meta = read_log(log_path, column_map=column_map, decimal=decimal, skip_bad_rows=skip_bad_rows,
+                        data=data, name=name)
+    result = reduce_run(ds, meta, config)
+    result.metadata.update(labkit_version=__version__, config=config.to_dict(), config_hash=config.hash(),
+                           config_source=config.source)
+    if not write:
+        return result, None
+    out = Path(out_dir) if out_dir else default_out_dir(log_path)
+    out.mkdir(parents=True, exist_ok=True)
+    records = result.records
+    records.attrs.update(
+        title="labkit reduced conductivity records",
+        Conventions="CF-1.8",
+        labkit_version=__version__,
+        source=meta["source"],
+        source_sha256=meta["sha256"],
+        config_hash=config.hash(),
+        config=json.dumps(config.to_dict(), default=str),
+        viscosity_method=result.metadata.get("viscosity_method") or "",
+        ingest_metadata=json.dumps(_clean(meta), default=_json_default),
+    )
+    write_netcdf(records, out / "records.nc")
+    write_csv(result.stages, out / "stages.csv")
+    qc = dict(result.qc)
+    qc.update(source=meta["source"], source_sha256=meta["sha256"], labkit_version=__version__,
+              config_hash=config.hash(), skipped_rows=meta.get("skipped_rows", []),
+              ingest_warnings=meta.get("warnings", []))
+    atomic_write_text(out / "qc.json", json.dumps(_clean(qc), indent=2, default=_json_default) + "\n")
+    return result, out
+
+
+def format_stage_table(stages) -> str:
+    """The stage table as fixed-width text for the terminal."""
+    cols = [("stage", "stage", "{:d}"), ("kind", "kind", "{}"), ("closure_stress_psi", "stress_psi", "{:.0f}"),
+            ("hold_hours", "hold_h", "{:.2f}"), ("temperature_C", "T_C", "{:.2f}"),
+            ("viscosity_cP", "mu_cP", "{:.4f}"), ("width_mm", "width_mm", "{:.3f}"),
+            ("permeability_D", "k_D", "{:.1f}"), ("conductivity_mDft", "kWf_mDft", "{:.0f}"),
+            ("multirate_permeability_D", "k_multirate_D", "{:.1f}"), ("n_records", "n", "{:d}")]
+    cols = [c for c in cols if c[0] in stages.columns]
+    header = [c[1] for c in cols]
+    body = []
+    for _, row in stages.iterrows():
+        cells = []
+        for key, _, fmt in cols:
+            v = row[key]
+            if isinstance(v, float) and not np.isfinite(v):
+                cells.append("-")
+            else:
+                cells.append(fmt.format(int(v) if fmt == "{:d}" else v))
+        body.append(cells)
+    widths = [max(len(h), *(len(r[i]) for r in body)) if body else len(h) for i, h in enumerate(header)]
+    lines = ["  ".join(h.rjust(w) for h, w in zip(header, widths))]
+    lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in body]
+    return "\n".join(lines)

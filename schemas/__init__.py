@@ -1,0 +1,1 @@
+"""JSON Schemas and the channel alias table (installed as ``labkit.schemas``)."""
