@@ -135,9 +135,9 @@ def _iso_kernel(t_k, p_pa, salinity):
             f"iso-table: ISO 13503-5 Table C.1 is for 2 wt % KCl only; got {salinity:g} wt %"
         )
     t_f = _kelvin_to_f(t_k)
-    finite = np.isfinite(t_f)
-    lo, hi = np.nanmin(t_f, initial=np.inf), np.nanmax(t_f, initial=-np.inf)
-    if finite.any() and (lo < ISO_T_MIN_F - 1e-9 or hi > ISO_T_MAX_F + 1e-9):
+    rng = _finite_range(t_f)
+    lo, hi = rng if rng is not None else (np.nan, np.nan)
+    if rng is not None and (lo < ISO_T_MIN_F - 1e-9 or hi > ISO_T_MAX_F + 1e-9):
         raise FluidRangeError(
             f"iso-table: covers {ISO_T_MIN_F:g}-{ISO_T_MAX_F:g} degF "
             f"({(ISO_T_MIN_F - 32) / 1.8:.2f}-{(ISO_T_MAX_F - 32) / 1.8:.2f} degC); "
@@ -145,8 +145,8 @@ def _iso_kernel(t_k, p_pa, salinity):
             "It is not extrapolated: use --viscosity mccain, reference or auto"
         )
     tf, mu_cp = iso_table()
-    out = np.interp(t_f, tf, mu_cp) * 1e-3
-    return np.where(finite, out, np.nan)
+    # NaN in, NaN out: the ignored pressure still propagates its NaNs (0 * p)
+    return np.interp(t_f, tf, mu_cp) * 1e-3 + 0.0 * p_pa
 
 
 # ------------------------------------------------------------------- McCain
@@ -163,9 +163,24 @@ def _mccain_coefficients(salinity):
     return a, b
 
 
+def _finite_range(a):
+    """(min, max) of the finite values of ``a`` (one pass when there is no NaN); None if none."""
+    a = np.asarray(a)
+    if a.size == 0:
+        return None
+    lo, hi = a.min(), a.max()
+    if np.isnan(lo) or np.isnan(hi) or np.isinf(lo) or np.isinf(hi):
+        f = a[np.isfinite(a)]
+        if f.size == 0:
+            return None
+        lo, hi = f.min(), f.max()
+    return float(lo), float(hi)
+
+
 def _warn_outside(name, values, lo, hi, what):
-    v = values[np.isfinite(values)]
-    if v.size and (v.min() < lo or v.max() > hi):
+    rng = _finite_range(values)
+    if rng is not None and (rng[0] < lo or rng[1] > hi):
+        v = values[np.isfinite(values)]
         n = int(np.count_nonzero((v < lo) | (v > hi)))
         warnings.warn(
             f"{name}: {n} of {v.size} values outside the {what}",
@@ -210,11 +225,9 @@ def _check_reference_domain(t_k, salinity, name):
     m = float(kcl_molality(salinity))
     if m > MD_M_MAX:
         raise FluidRangeError(f"{name}: Mao-Duan covers m <= 4.5 mol/kg; {salinity:g} wt % is {m:.2f} mol/kg")
-    v = t_k[np.isfinite(t_k)]
-    if v.size and (v.min() < MD_T_MIN or v.max() > MD_T_MAX):
-        raise FluidRangeError(
-            f"{name}: Mao-Duan covers 273-623 K; got {v.min():.2f}-{v.max():.2f} K"
-        )
+    rng = _finite_range(t_k)
+    if rng is not None and (rng[0] < MD_T_MIN or rng[1] > MD_T_MAX):
+        raise FluidRangeError(f"{name}: Mao-Duan covers 273-623 K; got {rng[0]:.2f}-{rng[1]:.2f} K")
     return m
 
 
@@ -295,43 +308,87 @@ def grid_domain():
     return float(g["t0"]), float(g["t0"] + g["dt"] * (g["ln_mu"].shape[0] - 1)), 0.0, p_max
 
 
-def water_viscosity_grid(t_k, p_pa):
-    """Water viscosity [Pa s] from the bundled IAPWS-2008 grid, bilinear in ln(mu)."""
+def _grid_geometry():
     g = _grid()
-    ln_mu, t0, dt = g["ln_mu"], float(g["t0"]), float(g["dt"])
-    fine, split, coarse = float(g["p_fine_step"]), float(g["p_split"]), float(g["p_coarse_step"])
-    nt, np_ = ln_mu.shape
-    x = (np.asarray(t_k, dtype=float) - t0) / dt
+    nt, np_ = g["ln_mu"].shape
+    return (float(g["t0"]), float(g["dt"]), float(g["p_fine_step"]), float(g["p_split"]),
+            float(g["p_coarse_step"]), nt, np_)
+
+
+@functools.lru_cache(maxsize=16)
+def _cell_coefficients(molality: float):
+    """Per-cell bilinear coefficients (a, b, c, d) of ln(mu_brine) on the grid.
+
+    v(fx, fy) = a + fx (b + d fy) + c fy inside each cell.  The Mao-Duan term
+    A(T) m + B(T) m^2 is evaluated at the nodes and interpolated with the water
+    term: it is quadratic in T with a tiny curvature, so this adds < 1e-9.
+    """
+    g = _grid()
+    t0, dt, *_rest, nt, np_ = _grid_geometry()
+    t_nodes = t0 + dt * np.arange(nt)
+    a_t = _MD_A[0] + _MD_A[1] * t_nodes + _MD_A[2] * t_nodes**2
+    b_t = _MD_B[0] + _MD_B[1] * t_nodes + _MD_B[2] * t_nodes**2
+    v = g["ln_mu"] + (a_t * molality + b_t * molality**2)[:, None]
+    v00, v10, v01, v11 = v[:-1, :-1], v[1:, :-1], v[:-1, 1:], v[1:, 1:]
+    return tuple(np.ascontiguousarray(x).ravel() for x in (v00, v10 - v00, v01 - v00, v11 - v10 - v01 + v00))
+
+
+def _grid_ln(t_k, p_pa, molality):
+    """ln(mu / Pa s) from the bundled grid (bilinear, vectorised, NaN-propagating)."""
+    t0, dt, fine, split, coarse, nt, np_ = _grid_geometry()
+    a, b, c, d = _cell_coefficients(float(molality))
+    x = np.asarray(t_k, dtype=float) - t0
+    x *= 1.0 / dt
     p = np.asarray(p_pa, dtype=float)
-    # two uniform pressure segments: fine below ``split``, coarse above
-    y = np.where(p < split, p / fine, split / fine + (p - split) / coarse)
+    # two uniform pressure segments (fine below ``split``, coarse above); the
+    # segment coordinate is the smaller of the two linear maps: no branch needed
+    y = np.minimum(p * (1.0 / fine), (p - split) * (1.0 / coarse) + split / fine)
     x, y = np.broadcast_arrays(x, y)
-    bad = np.isfinite(x) & np.isfinite(y) & ((x < -1e-9) | (x > nt - 1 + 1e-9) | (y < -1e-9) | (y > np_ - 1 + 1e-9))
-    if bad.any():
+    lo_x, hi_x, lo_y, hi_y = x.min(initial=0.0), x.max(initial=0.0), y.min(initial=0.0), y.max(initial=0.0)
+    nan_in = bool(np.isnan(lo_x + hi_x + lo_y + hi_y))
+    if nan_in:
+        finite = np.isfinite(x) & np.isfinite(y)
+        lo_x, hi_x = x[finite].min(initial=0.0), x[finite].max(initial=0.0)
+        lo_y, hi_y = y[finite].min(initial=0.0), y[finite].max(initial=0.0)
+        x, y = np.where(finite, x, 0.0), np.where(finite, y, 0.0)
+    if lo_x < -1e-9 or hi_x > nt - 1 + 1e-9 or lo_y < -1e-9 or hi_y > np_ - 1 + 1e-9:
         tmin, tmax, pmin, pmax = grid_domain()
         raise FluidRangeError(
             f"reference-grid: covers {tmin - ZERO_CELSIUS:.2f}-{tmax - ZERO_CELSIUS:.2f} degC and "
-            f"{pmin / 1e6:g}-{pmax / 1e6:g} MPa (absolute); {int(bad.sum())} values are outside. "
-            "Use --viscosity reference"
+            f"{pmin / 1e6:g}-{pmax / 1e6:g} MPa (absolute); the input reaches "
+            f"{lo_x * dt + t0 - ZERO_CELSIUS:.2f}-{hi_x * dt + t0 - ZERO_CELSIUS:.2f} degC and "
+            f"{pmin / 1e6:g}-{(hi_y - split / fine) * coarse / 1e6 + split / 1e6:.1f} MPa. Use --viscosity reference"
         )
-    finite = np.isfinite(x) & np.isfinite(y)
-    xs = np.clip(np.where(finite, x, 0.0), 0, nt - 1)
-    ys = np.clip(np.where(finite, y, 0.0), 0, np_ - 1)
-    i = np.minimum(xs.astype(np.intp), nt - 2)
-    j = np.minimum(ys.astype(np.intp), np_ - 2)
-    fx, fy = xs - i, ys - j
-    v = (
-        ln_mu[i, j] * (1 - fx) * (1 - fy)
-        + ln_mu[i + 1, j] * fx * (1 - fy)
-        + ln_mu[i, j + 1] * (1 - fx) * fy
-        + ln_mu[i + 1, j + 1] * fx * fy
-    )
-    return np.where(finite, np.exp(v), np.nan)
+    # x, y >= -1e-9 here, so truncation is the floor (a -1e-9 gives cell 0, fx ~ -1e-9)
+    i = np.minimum(x.astype(np.intp), nt - 2)
+    j = np.minimum(y.astype(np.intp), np_ - 2)
+    fx = x - i
+    fy = y - j
+    cell = i * (np_ - 1)
+    cell += j
+    v = d.take(cell)
+    v *= fy
+    v += b.take(cell)
+    v *= fx
+    v += a.take(cell)
+    cy = c.take(cell)
+    cy *= fy
+    v += cy
+    if nan_in:
+        v[~finite] = np.nan
+    return v
+
+
+def water_viscosity_grid(t_k, p_pa):
+    """Water viscosity [Pa s] from the bundled IAPWS-2008 grid, bilinear in ln(mu)."""
+    t, p = np.broadcast_arrays(np.asarray(t_k, dtype=float), np.asarray(p_pa, dtype=float))
+    return np.exp(_grid_ln(t.ravel(), p.ravel(), 0.0)).reshape(t.shape)
 
 
 def _grid_kernel(t_k, p_pa, salinity):
     m = _check_reference_domain(t_k, salinity, "reference-grid")
-    return water_viscosity_grid(t_k, p_pa) * mao_duan_relative_viscosity(t_k, m)
+    v = _grid_ln(t_k, p_pa, m)
+    return np.exp(v, out=v)
 
 
 _KERNELS = {
@@ -377,11 +434,11 @@ def resolve_method(method, t_k, p_pa, salinity, tolerance=AUTO_TOLERANCE):
 
 
 def _validate_state(t_k, p_pa):
-    with np.errstate(invalid="ignore"):
-        if np.any(t_k < 0):
-            raise ValueError(f"temperature below absolute zero: minimum {np.nanmin(t_k):.3f} K")
-        if np.any(p_pa < 0):
-            raise ValueError(f"negative absolute pressure: minimum {np.nanmin(p_pa):.1f} Pa")
+    rt, rp = _finite_range(t_k), _finite_range(p_pa)
+    if rt is not None and rt[0] < 0:
+        raise ValueError(f"temperature below absolute zero: minimum {rt[0]:.3f} K")
+    if rp is not None and rp[0] < 0:
+        raise ValueError(f"negative absolute pressure: minimum {rp[0]:.1f} Pa")
 
 
 def viscosity_kernel(t_k, p_pa, salinity=2.0, method="auto"):
@@ -392,10 +449,11 @@ def viscosity_kernel(t_k, p_pa, salinity=2.0, method="auto"):
     t = np.asarray(t_k, dtype=float)
     p = np.asarray(p_pa, dtype=float)
     t, p = np.broadcast_arrays(t, p)
+    shape = t.shape
+    t, p = t.ravel(), p.ravel()  # kernels work on 1-d arrays
     _validate_state(t, p)
     used = resolve_method(method, t, p, float(salinity))
-    out = _KERNELS[used](t, p, float(salinity))
-    return np.where(np.isfinite(t) & np.isfinite(p), out, np.nan), used
+    return np.asarray(_KERNELS[used](t, p, float(salinity))).reshape(shape), used
 
 
 @check_units(temperature="[temperature]", pressure="[pressure]")

@@ -203,7 +203,7 @@ def _sniff_delimiter(header: str, sample: list[str], path, header_line: int) -> 
         if not sample:
             return d
         agree = sum(1 for s in sample if len(_split(s, d)) == n + 1)
-        if agree >= 0.9 * len(sample):
+        if agree >= 0.6 * len(sample):  # a few bad rows must not hide the delimiter
             return d
     raise IngestError(
         "cannot tell how the columns are separated",
@@ -370,6 +370,15 @@ def read_log(path, *, column_map=None, decimal: str | None = None, skip_bad_rows
         raise IngestError("a comma cannot be both the delimiter and the decimal mark", file=label)
 
     columns = _map_columns(header_cells, unit_row, column_map, label, header_line_no)
+    time_col = next((c for c in columns if c.channel == "time"), None)
+    if time_col is None:
+        raise IngestError(
+            "no time column",
+            file=label, line=header_line_no,
+            expected="a column named e.g. 'Elapsed Time [hh:mm:ss]' or 'time [s]'",
+            found=[c.header for c in columns],
+        )
+    time_kind = _time_kind([r[time_col.index] for r in rows_sample if len(r) > time_col.index], decimal)
     warn_list: list[str] = []
     from .units import UnitsError, parse_unit, ureg
 
@@ -378,8 +387,8 @@ def read_log(path, *, column_map=None, decimal: str | None = None, skip_bad_rows
         if col.channel is None:
             continue
         spec = channels[col.channel] if col.channel in channels else None
-        if col.channel == "time" and col.unit_text and col.unit_text.lower().replace(" ", "") in (
-                "hh:mm:ss", "h:mm:ss", "hh:mm:ss.s", "iso", "iso8601", "datetime", "date"):
+        if col.channel == "time" and (time_kind != "number" or (col.unit_text and col.unit_text.lower().replace(
+                " ", "") in ("hh:mm:ss", "h:mm:ss", "hh:mm:ss.s", "iso", "iso8601", "datetime", "date"))):
             col.unit = None
             continue
         if col.unit_text is None:
@@ -407,15 +416,6 @@ def read_log(path, *, column_map=None, decimal: str | None = None, skip_bad_rows
                 expected=f"for example {spec['default_unit']}",
             )
 
-    time_col = next((c for c in columns if c.channel == "time"), None)
-    if time_col is None:
-        raise IngestError(
-            "no time column",
-            file=label, line=header_line_no,
-            expected="a column named e.g. 'Elapsed Time [hh:mm:ss]' or 'time [s]'",
-            found=[c.header for c in columns],
-        )
-    time_kind = _time_kind([r[time_col.index] for r in rows_sample if len(r) > time_col.index], decimal)
     if time_kind == "number" and time_col.unit is None:
         time_col.unit, _ = parse_unit("s")
 
@@ -556,6 +556,14 @@ def _parse_body(body, data_start, columns, delim, decimal, time_kind, label, ski
                 on_bad_lines="error",
             )
         blank = frame.isna().all(axis=1).to_numpy()
+        # the C parser fills a short row with NaN: check the field count of every
+        # non-blank row whose last cell is missing (few rows, so cheap)
+        suspects = np.flatnonzero(frame[names[-1]].isna().to_numpy() & ~blank)
+        if suspects.size:
+            body_lines = body.split("\n")
+            for k in suspects:
+                if len(_split(body_lines[k].rstrip("\r"), delim)) != ncol:
+                    raise ValueError("short row")
         line_numbers = np.arange(data_start + 1, data_start + 1 + len(frame), dtype=np.int64)
         if blank.any():
             frame = frame.loc[~blank]
@@ -629,20 +637,23 @@ def _parse_body(body, data_start, columns, delim, decimal, time_kind, label, ski
 
 
 def _hms_to_seconds(values, label, columns, line_numbers):
-    import pandas as pd
-
-    s = pd.Series(values, dtype="str").str.strip()
-    parts = s.str.extract(r"^(\d+):(\d{1,2}):(\d{1,2}(?:[.,]\d*)?)$")
-    bad = parts[0].isna() & s.ne("") & s.ne("nan")
-    if bad.any():
-        i = int(np.flatnonzero(bad.to_numpy())[0])
-        tcol = next(c for c in columns if c.channel == "time")
-        raise IngestError("not an elapsed time", file=label, line=int(line_numbers[i]), column=tcol.header,
-                          found=s.iloc[i], expected="h:mm:ss")
-    h = parts[0].astype(float).to_numpy()
-    m = parts[1].astype(float).to_numpy()
-    sec = parts[2].str.replace(",", ".").astype(float).to_numpy()
-    return h * 3600.0 + m * 60.0 + sec
+    """Elapsed ``h:mm:ss[.s]`` strings to seconds (vectorised; exact diagnosis on failure)."""
+    strings = [str(v) for v in values]
+    try:
+        # fast path: one split of the joined column, numpy parses the fields
+        fields = ":".join(strings).replace(",", ".").split(":")
+        if len(fields) == 3 * len(strings):
+            hms = np.array(fields, dtype=float).reshape(-1, 3)
+            if np.isfinite(hms).all():
+                return hms[:, 0] * 3600.0 + hms[:, 1] * 60.0 + hms[:, 2]
+    except ValueError:
+        pass
+    tcol = next(c for c in columns if c.channel == "time")
+    for i, v in enumerate(strings):
+        if not _HMS.match(v):
+            raise IngestError("not an elapsed time", file=label, line=int(line_numbers[i]), column=tcol.header,
+                              found=v.strip(), expected="h:mm:ss")
+    raise IngestError("unreadable elapsed time", file=label, column=tcol.header, expected="h:mm:ss")
 
 
 def _to_dataset(arrays, line_numbers, columns, time_kind, label):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import functools
 import inspect
+import os
 import re
 
 import pint
@@ -29,7 +30,18 @@ __all__ = [
     "ATMOSPHERE_PA",
 ]
 
-ureg = pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
+def _make_registry():
+    # pint can cache its parsed definition files (~0.1 s saved per process);
+    # LABKIT_PINT_CACHE=0 turns that off, and any cache problem falls back to none
+    if os.environ.get("LABKIT_PINT_CACHE", "1") != "0":
+        try:
+            return pint.UnitRegistry(autoconvert_offset_to_baseunit=True, cache_folder=":auto:")
+        except Exception:  # pragma: no cover - read-only home, missing platformdirs, ...
+            pass
+    return pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
+
+
+ureg = _make_registry()
 ureg.define("D = darcy")
 ureg.define("mD = millidarcy")
 ureg.define("cc = centimeter ** 3")

@@ -34,6 +34,7 @@ def main():
                         p_coarse_step=P_COARSE_STEP, max_rel_error=np.nan,
                         source="CoolProp PropsSI('V', 'T', T, 'P', max(p, p_sat), 'Water')")
     fluids._grid.cache_clear()
+    fluids._cell_coefficients.cache_clear()
     # worst-case points of bilinear interpolation: cell centres and edge midpoints
     tc = np.concatenate([t[:-1] + DT / 2, t])
     pc = np.concatenate([(p[:-1] + p[1:]) / 2, p])

@@ -1,0 +1,142 @@
+"""The command line: contract outputs, exit codes, no tracebacks, lazy imports."""
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+HEAVY = ("pandas", "xarray", "CoolProp", "scipy", "streamlit", "netCDF4", "pint")
+
+
+def run(*args, check=False):
+    proc = subprocess.run([sys.executable, "-m", "labkit", *map(str, args)], capture_output=True, text=True)
+    if check:
+        assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+def imported_after(code):
+    """Modules of HEAVY imported by running ``code`` in a fresh interpreter."""
+    probe = (
+        "import sys\n"
+        f"{code}\n"
+        f"print(','.join(m for m in {HEAVY!r} if m in sys.modules))\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    return set(filter(None, proc.stdout.rstrip("\n").split("\n")[-1].split(",")))
+
+
+def test_import_labkit_is_light():
+    assert imported_after("import labkit") == set()
+
+
+def test_help_imports_no_heavy_package():
+    code = ("from labkit.cli import main\n"
+            "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+            "for sub in (['process', '--help'], ['bench', 'viscosity', '--help']):\n"
+            "    try:\n        main(sub)\n    except SystemExit:\n        pass")
+    assert imported_after(code) & {"pandas", "xarray", "CoolProp", "scipy", "streamlit"} == set()
+
+
+def test_help_documents_every_process_flag():
+    out = run("process", "--help", check=True).stdout
+    for flag in ("--config", "--viscosity", "--salinity", "--out", "--skip-bad-rows", "iso-table", "mccain",
+                 "reference", "auto"):
+        assert flag in out
+
+
+def test_process_mccain_never_imports_coolprop(sample_dir, tmp_path):
+    code = ("import warnings; warnings.simplefilter('ignore')\n"
+            "from labkit.cli import main\n"
+            f"rc = main(['process', {str(sample_dir / 'table7_lab_export.txt')!r}, '--config', "
+            f"{str(sample_dir / 'table7_run.toml')!r}, '--viscosity', 'mccain', '--out', {str(tmp_path)!r}, '--quiet'])\n"
+            "assert rc == 0")
+    assert "CoolProp" not in imported_after(code)
+
+
+def test_process_sample_run_writes_contract_outputs(sample_dir, tmp_path):
+    proc = run("process", sample_dir / "synthetic_run.tsv.gz", "--config", sample_dir / "synthetic_run.toml",
+               "--out", tmp_path, check=True)
+    assert "stress_psi" in proc.stdout and "10000" in proc.stdout
+    with open(tmp_path / "stages.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    contract = ["stage", "closure_stress_psi", "hold_hours", "temperature_C", "viscosity_cP", "width_mm",
+                "permeability_D", "conductivity_mDft", "n_records"]
+    assert set(contract) <= set(rows[0])
+    assert {"permeability_D_std", "multirate_permeability_D", "multirate_r2",
+            "multirate_intercept_fraction"} <= set(rows[0])
+    assert len(rows) == 6
+    qc = json.loads((tmp_path / "qc.json").read_text())
+    assert {"checks", "findings", "segments"} <= set(qc)
+    import xarray as xr
+
+    with xr.open_dataset(tmp_path / "records.nc") as ds:
+        assert ds.sizes["time"] > 50_000
+        for var in ("closure_stress", "width", "viscosity", "permeability", "conductivity", "qc_flags"):
+            assert var in ds
+        assert ds["permeability"].attrs["units"] == "m2"
+        assert ds.attrs["source_sha256"] == qc["source_sha256"]
+
+
+def test_process_default_out_dir_beside_log(tmp_path, sample_dir):
+    log = tmp_path / "run.txt"
+    log.write_bytes((sample_dir / "table7_lab_export.txt").read_bytes())
+    run("process", log, "--config", sample_dir / "table7_run.toml", "--quiet", check=True)
+    assert (tmp_path / "run_processed" / "stages.csv").exists()
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        ("time [s]\tT [°C]\n0\t21\n10\tabc\n", "line 3, column 'T [°C]': not a number (found 'abc')"),
+        ("", "the file is empty"),
+        ("time [s]\tPc [psi]\n0\t2400\n", "missing channel(s)"),
+    ],
+)
+def test_bad_input_exits_2_without_traceback(tmp_path, content, message):
+    log = tmp_path / "bad.txt"
+    log.write_text(content, encoding="utf-8")
+    proc = run("process", log, "--out", tmp_path / "out")
+    assert proc.returncode == 2
+    assert message in proc.stderr and "bad.txt" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_missing_file_and_bad_config_exit_2(tmp_path, sample_dir):
+    proc = run("process", tmp_path / "nope.txt")
+    assert proc.returncode == 2 and "no such file" in proc.stderr
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[fluid]\nsalinity_wt_percent = -1\n")
+    proc = run("process", sample_dir / "table7_lab_export.txt", "--config", cfg)
+    assert proc.returncode == 2 and "fluid.salinity_wt_percent" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_iso_table_at_250F_is_a_clear_error(sample_dir, tmp_path):
+    proc = run("process", sample_dir / "synthetic_run.tsv.gz", "--viscosity", "iso-table", "--out", tmp_path)
+    assert proc.returncode == 2 and "70-173 degF" in proc.stderr
+
+
+def test_skip_bad_rows_cli(tmp_path, sample_dir):
+    lines = (sample_dir / "table7_lab_export.txt").read_text(encoding="utf-8").splitlines()
+    lines[5] = lines[5].replace("50.8", "5O.8", 1)
+    log = tmp_path / "t7bad.txt"
+    log.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    proc = run("process", log, "--config", sample_dir / "table7_run.toml", "--out", tmp_path / "o")
+    assert proc.returncode == 2 and "line 6" in proc.stderr
+    proc = run("process", log, "--config", sample_dir / "table7_run.toml", "--out", tmp_path / "o",
+               "--skip-bad-rows", check=True)
+    assert "skipped 1 bad row(s) at line(s) 6" in proc.stderr
+    qc = json.loads((tmp_path / "o" / "qc.json").read_text())
+    assert qc["skipped_rows"][0]["line"] == 6
+
+
+def test_bench_viscosity_writes_csv(tmp_path):
+    out = tmp_path / "bench.csv"
+    proc = run("bench", "viscosity", "--out", out, "--repeat", "1", check=True)
+    assert "reference-grid" in proc.stdout
+    with open(out, newline="") as fh:
+        rows = {r["method"]: r for r in csv.DictReader(fh)}
+    assert set(rows) == {"iso-table", "mccain", "reference-grid", "reference"}
+    assert float(rows["reference-grid"]["max_rel_error"]) < 5e-4

@@ -1,0 +1,262 @@
+"""Ingest: formats, header units, channel aliases, time formats, and every error path."""
+import gzip
+import hashlib
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+from labkit.io import IngestError, IngestWarning, normalise_name, parse_header_cell, read_log
+
+TABLE7 = "table7_lab_export.txt"
+
+MINI = (
+    "Elapsed Time [hh:mm:ss]\tPc [bar]\tPp [bar]\tLT-321 [mm]\tLT-322 [mm]\tQ [ml/min]\tΔp [mbar]\tT [°C]\n"
+    "0:00:00\t50.8\t29.4\t31.8\t30.5\t2.2\t0.50\t21.4\n"
+    "0:00:11\t50.8\t29.2\t31.8\t30.5\t2.2\t0.48\t21.5\n"
+    "0:00:21\t50.9\t29.2\t31.8\t30.5\t2.2\t0.47\t21.4\n"
+)
+
+
+def read_quiet(path, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IngestWarning)
+        return read_log(path, **kw)
+
+
+# -------------------------------------------------------------------- happy
+def test_table7_export_reads_with_units_and_metadata(sample_dir):
+    path = sample_dir / TABLE7
+    ds, meta = read_log(path)
+    assert meta["row_count"] == 19 and ds.sizes["time"] == 19
+    assert meta["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    assert meta["delimiter"] == "tab" and meta["decimal"] == "." and meta["time_format"] == "hms"
+    channels = {c["header"]: c["channel"] for c in meta["columns"]}
+    assert channels["Pc [bar]"] == "closure_pressure"
+    assert channels["LT-321 [mm]"] == "lvdt_1"
+    assert channels["Δp [mbar]"] == "differential_pressure"
+    assert channels["T [°C]"] == "temperature"
+    assert channels["k [D]"] == "permeability"
+    assert channels["wfAVG [mm]"] == "width"
+    assert channels["A [cm²]"] == "flow_area"
+    # SI values with CF units
+    assert ds["closure_pressure"].values[0] == pytest.approx(50.8e5)
+    assert ds["closure_pressure"].attrs["units"] == "Pa"
+    assert ds["closure_pressure"].attrs["pressure_reference"] == "gauge"
+    assert ds["differential_pressure"].values[0] == pytest.approx(50.0)  # 0.50 mbar = 50 Pa
+    assert ds["temperature"].values[0] == pytest.approx(294.55)
+    assert ds["flow_rate"].values[0] == pytest.approx(2.2e-6 / 60)
+    assert ds["permeability"].values[0] == pytest.approx(534.0 * 9.869233e-13)
+    assert ds["flow_area"].values[0] == pytest.approx(1.80245e-4)
+    np.testing.assert_allclose(ds["time"].values[:3], [0, 11, 21])
+    assert list(ds["source_line"].values[:2]) == [2, 3]
+
+
+def test_semicolon_decimal_comma_bom_and_units_in_parentheses(write):
+    text = (
+        "\ufeffElapsed Time (s);Pc (psi);Pp (psi);wf1 (mm);wf2 (mm);Q (ml/min);dp (kPa);T (degC)\n"
+        "0;2310,5;400,1;4,70;4,71;2,6;0,013;121,1\n"
+        "10;2311,0;400,0;4,70;4,70;2,6;0,0131;121,2\n"
+    )
+    ds, meta = read_log(write("lab.csv", text))
+    assert meta["delimiter"] == "semicolon" and meta["decimal"] == ","
+    assert ds["closure_pressure"].values[0] == pytest.approx(2310.5 * 6894.757293168361)
+    assert ds["width_1"].values[0] == pytest.approx(4.70e-3)
+    assert ds["differential_pressure"].values[1] == pytest.approx(13.1)
+
+
+def test_latin1_fallback_and_comma_delimited(write):
+    text = "time [s],T [°C],Q [cm^3/min],dp [mbar]\n0,25.0,2.0,0.5\n10,25.1,2.0,0.5\n"
+    ds, meta = read_log(write("latin.csv", text, encoding="latin-1"))
+    assert meta["encoding"] == "latin-1" and meta["delimiter"] == "comma"
+    assert ds["temperature"].values[1] == pytest.approx(298.25)
+
+
+def test_absolute_pressure_units(write):
+    text = "time [min]\tPp [psia]\tPc [bara]\n0\t414.7\t30\n1\t414.7\t30\n"
+    ds, _ = read_log(write("abs.tsv", text))
+    assert ds["pore_pressure"].attrs["pressure_reference"] == "absolute"
+    assert ds["closure_pressure"].attrs["pressure_reference"] == "absolute"
+    np.testing.assert_allclose(ds["time"].values, [0, 60])
+
+
+def test_iso_timestamps(write):
+    text = "Timestamp\tT [degC]\n2024-03-01T08:00:00\t21\n2024-03-01T08:00:10\t21\n2024-03-01T09:00:00\t21\n"
+    ds, meta = read_log(write("iso.tsv", text))
+    np.testing.assert_allclose(ds["time"].values, [0, 10, 3600])
+    assert meta["start_time"].startswith("2024-03-01T08:00:00")
+
+
+def test_hours_beyond_24_and_fractional_seconds(write):
+    text = "Elapsed Time [hh:mm:ss]\tT [°C]\n150:00:10\t121\n150:00:20.5\t121\n"
+    ds, _ = read_log(write("long.tsv", text))
+    np.testing.assert_allclose(ds["time"].values, [540010, 540020.5])
+
+
+def test_units_row(write):
+    text = "Time;Pc;Pp\ns;bar;bar\n0;50,8;29,4\n10;50,8;29,2\n"
+    ds, meta = read_log(write("unitsrow.csv", text))
+    assert meta["units_row"] is True
+    assert ds["pore_pressure"].values[1] == pytest.approx(29.2e5)
+    assert list(ds["source_line"].values) == [3, 4]
+
+
+def test_missing_unit_gets_default_with_warning(write):
+    text = "time [s]\tdp\n0\t0.5\n10\t0.5\n"
+    with pytest.warns(IngestWarning, match="'dp' .*no unit; assumed mbar"):
+        ds, meta = read_log(write("nounit.tsv", text))
+    assert ds["differential_pressure"].values[0] == pytest.approx(50.0)
+    assert any("assumed mbar" in w for w in meta["warnings"])
+
+
+def test_unknown_columns_are_kept(write):
+    text = "time [s]\tT [°C]\tOperator note\tHeater [%]\n0\t21\tok\t40\n10\t21\tstart flow\t41\n"
+    ds, meta = read_log(write("extra.tsv", text))
+    assert list(ds["extra_operator_note"].values) == ["ok", "start flow"]
+    np.testing.assert_allclose(ds["extra_heater"].values, [40, 41])
+    assert {c["channel"] for c in meta["columns"]} >= {"extra_operator_note", "extra_heater"}
+
+
+def test_gzip_and_preamble(write):
+    text = "# lab: GEOCHEM\n# synthetic: true\ntime [s]\tT [°C]\n0\t21\n10\t21\n"
+    ds, meta = read_log(write("log.tsv.gz", "", raw=gzip.compress(text.encode())))
+    assert meta["preamble"] == {"lab": "GEOCHEM", "synthetic": "true"}
+    assert list(ds["source_line"].values) == [4, 5]
+
+
+def test_blank_lines_and_missing_cells(write):
+    text = "time [s]\tT [°C]\tdp [mbar]\n0\t21\t0.5\n\n10\t\t0.5\n20\t21\tNaN\n"
+    ds, _ = read_log(write("gaps.tsv", text))
+    assert ds.sizes["time"] == 3
+    assert np.isnan(ds["temperature"].values[1]) and np.isnan(ds["differential_pressure"].values[2])
+    assert list(ds["source_line"].values) == [2, 4, 5]
+
+
+def test_column_map_file(write):
+    text = "Zeit [s]\tSpalt links [mm]\tMystery\n0\t4.7\t1\n10\t4.7\t2\n"
+    cmap = write("map.json", json.dumps({"columns": {"Spalt links": "width_1",
+                                                     "Mystery": {"channel": "temperature", "unit": "degC"}}}))
+    ds, meta = read_log(write("de.tsv", text), column_map=cmap)
+    assert ds["width_1"].values[0] == pytest.approx(4.7e-3)
+    assert ds["temperature"].values[1] == pytest.approx(275.15)
+
+
+def test_skip_bad_rows_reports_lines(write):
+    text = MINI + "0:00:31\t50.8\tERR\t31.8\t30.5\t2.2\t0.47\t21.4\n0:00:41\t50.8\t29.2\t31.8\t30.5\t2.2\t0.47\n"
+    ds, meta = read_log(write("bad.tsv", text), skip_bad_rows=True)
+    assert ds.sizes["time"] == 3
+    assert [s["line"] for s in meta["skipped_rows"]] == [5, 6]
+    assert meta["skipped_rows"][0]["column"] == "Pp [bar]"
+
+
+@pytest.mark.parametrize("name,a,b", [("Elapsed Time", "elapsedtime", None), ("LT-321", "lt321", None),
+                                       ("w_{f1}", "wf1", None)])
+def test_normalise_name(name, a, b):
+    assert normalise_name(name) == a
+
+
+def test_parse_header_cell():
+    assert parse_header_cell("Pc [bar]") == ("Pc", "bar")
+    assert parse_header_cell("T (°C)") == ("T", "°C")
+    assert parse_header_cell("Pp [kPa(a)]") == ("Pp", "kPa(a)")
+    assert parse_header_cell("Pp (kPa(a))") == ("Pp", "kPa(a)")
+    assert parse_header_cell("Operator") == ("Operator", None)
+
+
+# ------------------------------------------------------------- error paths
+def expect_error(path, match, line=None, column=None, **kw):
+    with pytest.raises(IngestError, match=match) as info:
+        read_quiet(path, **kw)
+    err = info.value
+    assert err.file is not None and str(path.name) in str(err)
+    if line is not None:
+        assert err.line == line
+    if column is not None:
+        assert err.column == column
+    return err
+
+
+def test_error_missing_file(tmp_path):
+    expect_error(tmp_path / "nope.csv", "no such file")
+
+
+def test_error_empty_file(write):
+    expect_error(write("empty.csv", ""), "the file is empty")
+
+
+def test_error_header_only(write):
+    expect_error(write("hdr.csv", "time [s];T [°C]\n"), "header but no data rows", line=1)
+
+
+def test_error_no_time_column(write):
+    err = expect_error(write("notime.tsv", "T [°C]\tdp [mbar]\n21\t0.5\n"), "no time column", line=1)
+    assert "T [°C]" in str(err)
+
+
+def test_error_unknown_unit(write):
+    expect_error(write("unit.tsv", "time [s]\tPc [blorps]\n0\t1\n"), "unknown unit 'blorps'", line=1,
+                 column="Pc [blorps]")
+
+
+def test_error_wrong_dimension(write):
+    err = expect_error(write("dim.tsv", "time [s]\tPc [mm]\n0\t1\n"), "not a unit of \\[pressure\\]",
+                       line=1, column="Pc [mm]")
+    assert "psi" in str(err)
+
+
+def test_error_bad_number_names_line_and_column(write):
+    text = MINI + "0:00:31\t50.8\t29.x\t31.8\t30.5\t2.2\t0.47\t21.4\n"
+    err = expect_error(write("num.tsv", text), "not a number", line=5, column="Pp [bar]")
+    assert "29.x" in str(err) and "decimal point" in str(err)
+
+
+def test_error_decimal_comma_in_point_file(write):
+    text = "time [s]\tT [°C]\n0\t21.5\n10\t21.5\n20\t21,5\n"
+    expect_error(write("mixed.tsv", text), "not a number", line=4, column="T [°C]")
+
+
+def test_error_field_count(write):
+    text = MINI + "0:00:31\t50.8\t29.2\t31.8\n"
+    err = expect_error(write("short.tsv", text), "4 fields where the header has 8", line=5)
+    assert "tab-separated" in str(err)
+
+
+def test_error_too_many_fields(write):
+    text = MINI + "0:00:31\t50.8\t29.2\t31.8\t30.5\t2.2\t0.47\t21.4\t99\n"
+    expect_error(write("long.tsv", text), "9 fields where the header has 8", line=5)
+
+
+def test_error_bad_elapsed_time(write):
+    text = MINI + "0:61:xx\t50.8\t29.2\t31.8\t30.5\t2.2\t0.47\t21.4\n"
+    expect_error(write("hms.tsv", text), "not an elapsed time", line=5, column="Elapsed Time [hh:mm:ss]")
+
+
+def test_error_duplicate_channel(write):
+    expect_error(write("dup.tsv", "time [s]\tT [°C]\tTemperature [°C]\n0\t21\t21\n"),
+                 "two columns map to channel 'temperature'", line=1)
+
+
+def test_error_xlsx(write):
+    expect_error(write("book.xlsx", "", raw=b"PK\x03\x04rest-of-zip"), "Excel/zip")
+
+
+def test_error_binary(write):
+    expect_error(write("blob.bin", "", raw=b"\x00\x01\x02garbage" * 20), "binary data")
+
+
+def test_error_no_delimiter(write):
+    expect_error(write("one.txt", "justtext\n1\n2\n"), "cannot tell how the columns are separated")
+
+
+def test_error_bad_column_map(write):
+    cmap = write("map.json", json.dumps({"columns": {"A": "no_such_channel"}}))
+    with pytest.raises(IngestError, match="unknown channel 'no_such_channel'"):
+        read_log(write("x.tsv", "time [s]\tA\n0\t1\n"), column_map=cmap)
+
+
+def test_raw_file_is_never_modified(sample_dir):
+    path = sample_dir / TABLE7
+    before = path.read_bytes()
+    read_log(path)
+    assert path.read_bytes() == before

@@ -1,0 +1,269 @@
+"""Reduction: Darcy by hand, Table 7 against the lab's own k, stages and QC on the sample run."""
+import csv
+import warnings
+
+import numpy as np
+import pytest
+
+from labkit import reduction
+from labkit.config import ConfigError, RunConfig, load_config
+from labkit.io import IngestError, read_log
+from labkit.pipeline import process_file
+from labkit.units import Quantity as Q
+from labkit.units import UnitsError
+
+PSI = 6894.757293168361
+
+
+@pytest.fixture(scope="module")
+def synthetic(request):
+    from pathlib import Path
+
+    sample = Path(__file__).resolve().parents[1] / "sample_data"
+    cfg = load_config(sample / "synthetic_run.toml")
+    result, _ = process_file(sample / "synthetic_run.tsv.gz", config=cfg, write=False)
+    return result
+
+
+def table8():
+    from importlib import resources
+
+    path = resources.files("labkit") / "data" / "thesis_measured_api19d_maxprop1630.csv"
+    with path.open() as fh:
+        return {float(r["closure_stress_psi"]): r for r in csv.DictReader(fh)}
+
+
+# ------------------------------------------------------------------ physics
+def test_darcy_by_hand_table7_first_record():
+    # k = Q mu L / (A dp): Q = 2.2 ml/min = 3.6667e-8 m^3/s, mu = 1 cP, L = 5 in = 0.127 m,
+    # A = 1.80245e-4 m^2, dp = 0.50 mbar = 50 Pa -> 5.1674e-10 m^2 = 523.6 D
+    k = reduction.darcy_permeability(Q(2.2, "ml/min"), Q(1.0, "cP"), Q(5.0, "inch"), Q(1.80245, "cm**2"),
+                                     Q(0.50, "mbar"))
+    assert k.to("darcy").magnitude == pytest.approx(523.6, abs=0.1)
+
+
+def test_conductivity_table8_by_hand():
+    # 564.2 D x 4.700 mm = 8,699 mD ft (thesis Table 8; exact product 8,699.9)
+    kw = reduction.fracture_conductivity(Q(564.2, "darcy"), Q(4.700, "mm"))
+    assert kw.magnitude == pytest.approx(8699.0, abs=1.0)
+
+
+def test_net_stress_and_width():
+    assert reduction.net_closure_stress(Q(50.8, "bar"), Q(29.4, "bar")).to("bar").magnitude == pytest.approx(21.4)
+    assert reduction.pack_width(Q(31.8, "mm"), Q(27.1, "mm")).magnitude == pytest.approx(4.7)
+    with pytest.raises(UnitsError, match="'zero_offset'"):
+        reduction.pack_width(Q(31.8, "mm"), 27.1)
+
+
+def test_dp_at_or_below_resolution_or_negative_gives_nan():
+    dp = Q(np.array([0.5, 0.0, -0.1, 0.01, 0.011]), "kPa")
+    k = reduction.darcy_permeability(Q(2.6, "ml/min"), Q(0.24, "cP"), Q(5, "inch"), Q(1.8, "cm**2"), dp,
+                                     resolution=Q(0.01, "kPa")).magnitude
+    assert np.isfinite(k[0]) and np.isfinite(k[4])
+    assert np.isnan(k[1]) and np.isnan(k[2]) and np.isnan(k[3])
+    assert not np.isinf(k).any() and (k[np.isfinite(k)] > 0).all()
+
+
+# ------------------------------------------------------------ Table 7 sample
+def test_table7_reproduces_lab_permeability(sample_dir):
+    """Our k against the lab's printed k column, same viscosity convention (ISO table).
+
+    Tolerance 5 % per record: the export rounds Q to 0.1 ml/min (2.2 +/- 0.05: +/- 2.3 %)
+    and dp to 0.01 mbar (0.47 +/- 0.005: +/- 1.1 %), and the lab's viscosity convention
+    at 21.4 degC is not printed (the ISO table gives 0.9945 cP; 1.0 cP would be +0.6 %).
+    The systematic part, the median ratio, must be within 3 %.
+    """
+    cfg = load_config(sample_dir / "table7_run.toml")
+    result, _ = process_file(sample_dir / "table7_lab_export.txt", config=cfg, write=False)
+    recs = result.records
+    ratio = recs["permeability"].values / recs["permeability_lab"].values
+    assert np.all(np.abs(ratio - 1) < 0.05)
+    assert abs(np.median(ratio) - 1) < 0.03
+    # logged A column against width x flow width (38.35 mm)
+    assert any(c["check"] == "flow_area" and c["status"] == "pass" for c in result.qc["checks"])
+    assert result.metadata["viscosity_method"] == "iso-table"
+
+
+def test_table7_with_reference_viscosity_reads_lower(sample_dir):
+    # the ISO table reads ~2.7 % above the reference at 21.4 degC, so does k
+    cfg = load_config(sample_dir / "table7_run.toml")
+    iso, _ = process_file(sample_dir / "table7_lab_export.txt", config=cfg, write=False)
+    ref, _ = process_file(sample_dir / "table7_lab_export.txt", config=cfg, viscosity_method="reference-grid",
+                          write=False)
+    r = ref.stages["permeability_D"].iloc[0] / iso.stages["permeability_D"].iloc[0]
+    assert 0.96 < r < 0.985
+
+
+# ---------------------------------------------------------- synthetic run
+def test_synthetic_run_stage_detection(synthetic):
+    st = synthetic.stages
+    assert list(st["kind"]) == ["conditioning"] + ["test"] * 5
+    np.testing.assert_allclose(st["closure_stress_psi"], [290, 2000, 4000, 6000, 8000, 10000], atol=3)
+    np.testing.assert_allclose(st["hold_hours"].iloc[1:], 50.0, atol=0.1)
+    assert st["n_records"].iloc[1:].min() > 17000
+    ramps = [s for s in synthetic.qc["segments"] if s["kind"] == "ramp"]
+    assert len(ramps) == 5
+
+
+def test_synthetic_run_matches_table8(synthetic):
+    # the generator's targets are Table 8; the window means must come back within 0.5 %
+    ref = table8()
+    st = synthetic.stages.set_index("stage")
+    for stage, stress in zip([1, 3, 4, 5, 6], [290.0, 4000.0, 6000.0, 8000.0, 10000.0]):
+        row = ref[stress]
+        tol = 0.015 if stage == 1 else 0.005  # the 2 h conditioning hold still settles (+1 % transient)
+        assert st.loc[stage, "permeability_D"] == pytest.approx(float(row["permeability_D"]), rel=tol)
+        assert st.loc[stage, "width_mm"] == pytest.approx(float(row["width_mm"]), rel=0.005)
+        assert st.loc[stage, "conductivity_mDft"] == pytest.approx(float(row["conductivity_mDft"]), rel=tol + 0.002)
+
+
+def test_synthetic_multirate_fit(synthetic):
+    st = synthetic.stages
+    test = st[st["kind"] == "test"]
+    # the base 2.6 ml/min plus the four end-of-hold rates (2, 4, 6, 8 ml/min)
+    assert (test["multirate_n_rates"] == 5).all()
+    np.testing.assert_allclose(test["multirate_permeability_D"], test["permeability_D"], rtol=0.01)
+    assert (test["multirate_r2"] > 0.99).all()
+    assert (test["multirate_intercept_fraction"].abs() < 0.05).all()
+
+
+def test_synthetic_qc_passes(synthetic):
+    status = {c["check"]: c["status"] for c in synthetic.qc["checks"]}
+    for check in ("ramp_rate", "hold_duration", "temperature", "pore_pressure", "width_sensors",
+                  "differential_pressure"):
+        assert status[check] == "pass", check
+    assert synthetic.qc["counts"]["warning"] == 0
+
+
+def test_multirate_fit_recovers_slope_and_intercept():
+    q = np.repeat([1.0, 2.0, 3.0, 4.0], 20)
+    dp = 5.0 + 10.0 * q + np.random.default_rng(0).normal(0, 0.01, q.size)
+    fit = reduction.multirate_fit(q, dp)
+    assert fit["n_rates"] == 4 and fit["slope"] == pytest.approx(10.0, rel=1e-3)
+    assert fit["intercept"] == pytest.approx(5.0, abs=0.02) and fit["r2"] > 0.999
+    assert reduction.multirate_fit(np.full(50, 2.6), np.full(50, 1.0)) is None
+
+
+# ----------------------------------------------------------------- QC paths
+def make_log(write, *, ramp_rate_psi_min=100.0, back_psi=400.0, temp_spike=False, width_gap_mm=0.0,
+             dp_mbar=0.2, hold_h=3.0):
+    """A small 2-hold log written as a lab export, for the QC checks."""
+    dt = 30.0
+    t_ramp = 2000.0 / ramp_rate_psi_min * 60
+    total = 2 * hold_h * 3600 + t_ramp
+    t = np.arange(0, total, dt)
+    stress = np.where(t < hold_h * 3600, 2000.0,
+                      np.where(t < hold_h * 3600 + t_ramp, 2000.0 + (t - hold_h * 3600) * ramp_rate_psi_min / 60,
+                               4000.0))
+    temp = np.full(t.size, 121.1)
+    if temp_spike:
+        temp[(t > 3600) & (t < 3900)] = 123.0
+    lines = ["time [s]\tPc [psi]\tPp [psi]\twf1 [mm]\twf2 [mm]\tQ [ml/min]\tdp [mbar]\tT [°C]"]
+    for ti, si, Ti in zip(t, stress, temp):
+        lines.append(f"{ti:.0f}\t{si + back_psi:.1f}\t{back_psi:.1f}\t4.6\t{4.6 + width_gap_mm:.3f}\t2.6\t{dp_mbar}\t{Ti}")
+    return write("qc.tsv", "\n".join(lines) + "\n")
+
+
+def run_qc(path, **overrides):
+    cfg = RunConfig.from_dict({"qc": {"hold_duration": "3 h", "hold_duration_tolerance": "0.2 h", **overrides}})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result, _ = process_file(path, config=cfg, write=False)
+    return result
+
+
+def checks_of(result):
+    return {c["check"]: c["status"] for c in result.qc["checks"]}
+
+
+def test_qc_clean_log_passes(write):
+    res = run_qc(make_log(write))
+    st = checks_of(res)
+    assert st["ramp_rate"] == "pass" and st["hold_duration"] == "pass" and st["pore_pressure"] == "pass"
+    assert len(res.stages) == 2
+
+
+def test_qc_ramp_too_fast(write):
+    res = run_qc(make_log(write, ramp_rate_psi_min=150.0))
+    assert checks_of(res)["ramp_rate"] == "fail"
+    f = next(f for f in res.qc["findings"] if f["check"] == "ramp_rate")
+    assert f["value"] == pytest.approx(150.0, rel=0.02) and "expected 100 psi/min" in f["message"]
+
+
+def test_qc_back_pressure_out_of_range(write):
+    res = run_qc(make_log(write, back_psi=250.0))
+    f = next(f for f in res.qc["findings"] if f["check"] == "pore_pressure")
+    assert "300-500 psi" in f["message"] and f["first_line"] == 2
+    assert (res.records["qc_flags"].values & reduction.FLAGS["pore_pressure_out_of_range"]).all()
+
+
+def test_qc_temperature_excursion(write):
+    res = run_qc(make_log(write, temp_spike=True))
+    f = next(f for f in res.qc["findings"] if f["check"] == "temperature")
+    assert f["stage"] == 1 and f["records"] == 9
+
+
+def test_qc_width_sensors_disagree(write):
+    res = run_qc(make_log(write, width_gap_mm=0.3))
+    assert checks_of(res)["width_sensors"] == "fail"
+
+
+def test_qc_dp_below_resolution_gives_missing_permeability(write):
+    res = run_qc(make_log(write, dp_mbar=0.005))
+    assert checks_of(res)["differential_pressure"] == "fail"
+    assert np.isnan(res.records["permeability"].values).all()
+    assert np.isnan(res.stages["permeability_D"]).all()
+
+
+def test_qc_hold_duration(write):
+    res = run_qc(make_log(write, hold_h=2.0))
+    assert checks_of(res)["hold_duration"] == "fail"
+
+
+def test_missing_channels_are_named(write):
+    path = write("nowidth.tsv", "time [s]\tPc [psi]\tPp [psi]\tQ [ml/min]\tdp [mbar]\n0\t2400\t400\t2.6\t0.2\n")
+    with pytest.raises(IngestError, match="missing channel\\(s\\): .*temperature.*") as info:
+        process_file(path, write=False)
+    msg = str(info.value)
+    assert "width_1 or width_2" in msg or "width" in msg
+    assert "found: closure_pressure, differential_pressure, flow_rate, pore_pressure" in msg
+
+
+def test_stage_boundaries_only_needs_no_viscosity(write):
+    path = write("stress.tsv", "time [s]\tPc [psi]\tPp [psi]\n" + "".join(f"{i * 60}\t2400\t400\n" for i in range(60)))
+    ds, meta = read_log(path)
+    res = reduction.reduce_run(ds, meta, RunConfig.from_dict({}), outputs=("stage_boundaries",))
+    assert res.metadata["steps"] == ["closure_stress"]
+    assert res.qc["segments"][0]["kind"] == "hold"
+
+
+def test_measured_channels_win(write):
+    # a logged net stress and logged widths are used as they are; nothing is recomputed
+    path = write("m.tsv", "time [s]\tClosure Stress [psi]\twf1 [mm]\twf2 [mm]\tQ [ml/min]\tdp [mbar]\tT [°C]\n"
+                 + "".join(f"{i * 60}\t2000\t4.6\t4.6\t2.6\t0.2\t121\n" for i in range(60)))
+    ds, meta = read_log(path)
+    _, ctx = reduction.reduce_records(ds, RunConfig.from_dict({}))
+    assert "closure_stress" not in ctx["steps"] and "width_1" not in ctx["steps"]
+    assert {"width", "pack_width", "viscosity", "permeability"} <= set(ctx["steps"])
+
+
+def test_core_compression_correction(write):
+    path = write("c.tsv", "time [s]\tClosure Stress [psi]\twf1 [mm]\twf2 [mm]\tQ [ml/min]\tdp [mbar]\tT [°C]\n"
+                 + "".join(f"{i * 60}\t10000\t4.0\t4.0\t2.6\t0.2\t121\n" for i in range(60)))
+    ds, _ = read_log(path)
+    cfg = RunConfig.from_dict({"cores": {"compression_correction": True, "thickness": "10 mm",
+                                         "youngs_modulus": "20000 MPa"}})
+    out, _ = reduction.reduce_records(ds, cfg)
+    # 2 t sigma / E = 2 * 10 mm * 68.95 MPa / 20000 MPa = 0.06895 mm
+    assert out["pack_width"].values[0] * 1e3 == pytest.approx(4.0 + 0.068948, abs=1e-5)
+
+
+def test_config_errors_name_the_field(write):
+    with pytest.raises(ConfigError, match="cell.flow_width"):
+        load_config(write("bad.toml", 'cell = { flow_width = "wide" }\n'))
+    with pytest.raises(ConfigError, match="fluid.viscosity_method"):
+        load_config(write("bad2.toml", '[fluid]\nviscosity_method = "guess"\n'))
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_config(write("bad3.toml", "[cell\n"))
+    with pytest.raises(ConfigError, match="colour"):
+        load_config(write("bad4.toml", "[cell]\ncolour = 'red'\n"))
