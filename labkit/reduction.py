@@ -688,6 +688,7 @@ def quality_checks(ds, segments, stages, config):
                                              f"hold {int(row['stage'])}: multi-rate fit R2 {row['multirate_r2']:.4f}, "
                                              f"intercept {100 * row['multirate_intercept_fraction']:+.1f} % of mean dp "
                                              "(non-Darcy flow or a transducer offset?)"))
+    checks.append({"check": "ramps", "status": "info", "detail": "measured loading rates", "ramps": ramp_info})
     return checks, findings, flags
 
 

@@ -27,6 +27,7 @@ __all__ = [
     "parse_unit",
     "check_units",
     "magnitude_in",
+    "cf_to_pint",
     "ATMOSPHERE_PA",
 ]
 
@@ -106,6 +107,18 @@ def parse_unit(text: str) -> tuple[pint.Unit, bool | None]:
     except Exception as exc:  # pint raises several types here
         raise UnitsError(f"unknown unit {raw!r}") from exc
     return unit, absolute
+
+
+_UDUNITS_POWER = re.compile(r"(?<=[A-Za-z])(-?\d+)")
+
+
+def cf_to_pint(unit: str) -> str:
+    """A CF/UDUNITS unit string (``"m2"``, ``"m3 s-1"``, ``"Pa s"``) in pint syntax."""
+    s = unit.strip()
+    if s in ("1", ""):
+        return "dimensionless"
+    s = _UDUNITS_POWER.sub(lambda m: "**" + m.group(1), s)
+    return re.sub(r"\s+", "*", s)
 
 
 def magnitude_in(value, unit: str, name: str = "value"):

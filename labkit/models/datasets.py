@@ -1,0 +1,223 @@
+"""Model curves against closure stress: bundled datasets and a loader for user files.
+
+Format ``labkit-model-curve/1`` (schema ``schemas/model_curve.schema.json``)
+--------------------------------------------------------------------------
+An xarray Dataset / netCDF4 file with one dimension ``closure_stress``
+(coordinate in Pa, ``units = "Pa"``) and any of the variables
+
+====================  =======  ==========================================
+``permeability``      m2       pack permeability
+``width``             m        pack width
+``conductivity``      m3       fracture conductivity k w
+``porosity``          1        optional
+====================  =======  ==========================================
+
+(at least one of permeability, width, conductivity), each with a ``units``
+attribute in any unit pint reads (converted on loading), and the global
+attributes ``labkit_format = "labkit-model-curve/1"``, ``method`` (e.g.
+"DEM-FEM-CFD one-way coupling", "API RP 19D measurement", "technical data
+sheet"), ``software``, ``mesh``, ``proppant``, ``formation_modulus``, ``source``.
+
+The same content as CSV: columns ``closure_stress_psi`` and any of
+``permeability_D``, ``width_mm``, ``conductivity_mDft``, ``porosity``;
+provenance as leading ``# key: value`` lines.
+"""
+from __future__ import annotations
+
+import csv
+import io as _io
+import re
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["FORMAT", "ModelDataError", "BUNDLED", "bundled_names", "load_bundled", "load_model_curve",
+           "curve_from_table", "write_model_curve"]
+
+FORMAT = "labkit-model-curve/1"
+PSI = 6894.757293168361
+DARCY = 9.869233e-13
+MD_FT = 1e-3 * DARCY * 0.3048
+
+_CSV_COLUMNS = {  # column -> (variable, factor to SI)
+    "permeability_D": ("permeability", DARCY),
+    "width_mm": ("width", 1e-3),
+    "conductivity_mDft": ("conductivity", MD_FT),
+    "porosity": ("porosity", 1.0),
+}
+_SI_UNITS = {"permeability": "m2", "width": "m", "conductivity": "m3", "porosity": "1"}
+_PINT_SI = {"permeability": "m**2", "width": "m", "conductivity": "m**3", "porosity": "dimensionless"}
+_PROVENANCE = ("method", "software", "mesh", "proppant", "formation_modulus", "source")
+
+
+class ModelDataError(ValueError):
+    """A model-curve file that is not in the documented format."""
+
+
+def _thesis(method, software, proppant, source, **extra):
+    return dict(method=method, software=software, mesh=extra.pop("mesh", "16/30"), proppant=proppant,
+                formation_modulus=extra.pop("formation_modulus", "not stated"), source=source, **extra)
+
+
+THESIS = "Pusztai (PhD thesis), chapter 4.7.3"
+#: name -> (csv file in labkit/data, filter, provenance)
+BUNDLED = {
+    "thesis-dem": ("thesis_dem_fem_cfd_oneway_maxprop1630.csv", None, _thesis(
+        "DEM-FEM-CFD one-way coupling", "YADE (DEM), ANSYS Static Structural (FEM), ANSYS CFX (CFD)",
+        "MaxPROP ISP G2 16/30", f"{THESIS}, Table 9")),
+    "thesis-lab": ("thesis_measured_api19d_maxprop1630.csv", None, _thesis(
+        "API RP 19D measurement (stage averages)", "GEOCHEM Ltd. acquisition system",
+        "MaxPROP ISP G2 16/30", f"{THESIS}, Table 8 (= Table 6)", formation_modulus="sandstone cores")),
+    "tds:maxprop-isp-g2-1630": ("tds_maxprop_isp_g2_1630.csv", None, _thesis(
+        "technical data sheet", "manufacturer", "MaxPROP ISP G2 16/30 (Schlumberger)",
+        "thesis appendix 10.3, Fig. V; 2 lb/ft2, 250 degF, 2 % KCl, Ohio sandstone, 50 h",
+        formation_modulus="Ohio sandstone")),
+    "tds:interprop-1630": ("tds_interprop_1630.csv", None, _thesis(
+        "technical data sheet", "manufacturer", "InterProp 16/30 (Saint-Gobain)",
+        "thesis appendix 10.3, Fig. VI; 2 lb/ft2, 250 degF, 2 % KCl, Ohio sandstone",
+        formation_modulus="Ohio sandstone")),
+}
+for _mesh in ("20/40", "30/50", "40/70"):
+    BUNDLED[f"tds:carboeconoprop-{_mesh.replace('/', '')}"] = ("tds_carboeconoprop.csv", ("mesh", _mesh), _thesis(
+        "technical data sheet", "manufacturer", f"CARBOECONOPROP {_mesh} (CARBO)",
+        "thesis appendix 10.3, Figs. VII-VIII; 2 lb/ft2, 250 degF", mesh=_mesh,
+        formation_modulus="Ohio sandstone"))
+
+
+def bundled_names():
+    return sorted(BUNDLED)
+
+
+def curve_from_table(rows, provenance, source_label="table"):
+    """Dataset from rows of ``closure_stress_psi`` + lab-unit columns (dicts of strings or numbers)."""
+    import xarray as xr
+
+    if not rows:
+        raise ModelDataError(f"{source_label}: no data rows")
+    if "closure_stress_psi" not in rows[0]:
+        raise ModelDataError(f"{source_label}: missing column closure_stress_psi; expected closure_stress_psi "
+                             f"and any of {', '.join(_CSV_COLUMNS)} (found {', '.join(rows[0])})")
+    present = [c for c in _CSV_COLUMNS if c in rows[0]]
+    if not any(c in present for c in ("permeability_D", "width_mm", "conductivity_mDft")):
+        raise ModelDataError(f"{source_label}: needs at least one of permeability_D, width_mm, conductivity_mDft "
+                             f"(found {', '.join(rows[0])})")
+
+    def num(row_no, col, text):
+        try:
+            return float(str(text).strip())
+        except ValueError:
+            raise ModelDataError(f"{source_label}, data row {row_no}, column {col!r}: not a number "
+                                 f"(found {text!r})") from None
+
+    stress = np.array([num(i + 1, "closure_stress_psi", r["closure_stress_psi"]) for i, r in enumerate(rows)]) * PSI
+    order = np.argsort(stress)
+    if np.any(np.diff(stress[order]) == 0):
+        raise ModelDataError(f"{source_label}: repeated closure stress values")
+    data_vars = {}
+    for col in present:
+        var, factor = _CSV_COLUMNS[col]
+        vals = np.array([num(i + 1, col, r[col]) for i, r in enumerate(rows)]) * factor
+        data_vars[var] = ("closure_stress", vals[order], {"units": _SI_UNITS[var]})
+    ds = xr.Dataset(data_vars, coords={"closure_stress": ("closure_stress", stress[order], {"units": "Pa"})})
+    ds.attrs.update(labkit_format=FORMAT, **{k: str(v) for k, v in provenance.items()})
+    return ds
+
+
+@lru_cache(maxsize=None)
+def _bundled(name):
+    if name not in BUNDLED:
+        raise ModelDataError(f"unknown bundled dataset {name!r}; choose one of {', '.join(bundled_names())}")
+    fname, filt, prov = BUNDLED[name]
+    text = (resources.files("labkit") / "data" / fname).read_text(encoding="utf-8")
+    rows = list(csv.DictReader(_io.StringIO(text)))
+    if filt:
+        rows = [r for r in rows if r[filt[0]] == filt[1]]
+    prov = dict(prov, name=name)
+    return curve_from_table(rows, prov, f"bundled {name}")
+
+
+def load_bundled(name):
+    """A bundled curve (``thesis-dem``, ``thesis-lab``, ``tds:...``) as a Dataset (copy)."""
+    return _bundled(name).copy(deep=True)
+
+
+def _validate(ds, label):
+    """Check a Dataset against schemas/model_curve.schema.json and convert it to SI."""
+    import jsonschema
+
+    from ..config import load_schema
+    from ..units import cf_to_pint, ureg
+
+    structure = ds.to_dict(data=False)
+    structure["attrs"].setdefault("method", "user file")
+    structure["attrs"].setdefault("source", label)
+    errors = sorted(jsonschema.Draft202012Validator(load_schema("model_curve.schema.json")).iter_errors(structure),
+                    key=lambda e: list(e.absolute_path))
+    if errors:
+        msg = "; ".join(f"{'.'.join(map(str, e.absolute_path)) or '(top)'}: {e.message}" for e in errors[:5])
+        raise ModelDataError(f"{label}: not a labkit model curve (schemas/model_curve.schema.json): {msg}")
+
+    out = ds.copy()
+    for var in ["closure_stress", *[v for v in _PINT_SI if v in ds]]:
+        unit = ds[var].attrs.get("units")
+        if unit is None:
+            raise ModelDataError(f"{label}: variable {var!r} has no units attribute")
+        target = "Pa" if var == "closure_stress" else _PINT_SI[var]
+        try:
+            factor = ureg.Quantity(1.0, cf_to_pint(unit)).to(target).magnitude
+        except Exception:
+            raise ModelDataError(f"{label}: variable {var!r} has units {unit!r}, not convertible to {target}") from None
+        out[var] = out[var] * factor
+        out[var].attrs["units"] = "Pa" if var == "closure_stress" else _SI_UNITS[var]
+    out = out.sortby("closure_stress")
+    out.attrs.setdefault("method", "user file")
+    out.attrs.setdefault("source", label)
+    out.attrs["labkit_format"] = FORMAT
+    return out
+
+
+def load_model_curve(path_or_name):
+    """A model curve from a bundled name, a CSV or a netCDF file, in SI, sorted by stress."""
+    name = str(path_or_name)
+    if name in BUNDLED:
+        return load_bundled(name)
+    path = Path(path_or_name)
+    if not path.exists():
+        raise ModelDataError(f"{path}: no such file, and not a bundled dataset ({', '.join(bundled_names())})")
+    raw = path.read_bytes()
+    if raw[:4] in (b"\x89HDF", b"CDF\x01", b"CDF\x02"):
+        import xarray as xr
+
+        try:
+            with xr.open_dataset(path) as ds:
+                ds = ds.load()
+        except Exception as exc:
+            raise ModelDataError(f"{path}: unreadable netCDF: {exc}") from None
+        return _validate(ds, str(path))
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise ModelDataError(f"{path}: neither netCDF nor UTF-8 CSV") from None
+    prov = {}
+    body = []
+    for line in text.splitlines():
+        m = re.match(r"#\s*([^:]+?)\s*:\s*(.*)$", line.strip())
+        if m and not body:
+            prov[m.group(1)] = m.group(2)
+        elif line.strip():
+            body.append(line)
+    rows = list(csv.DictReader(body))
+    prov.setdefault("source", path.name)
+    prov.setdefault("method", "user file")
+    return curve_from_table(rows, prov, str(path))
+
+
+def write_model_curve(ds, path):
+    """Write a curve as netCDF4 in the documented format."""
+    from ..io import write_netcdf
+
+    ds = ds.copy()
+    ds.attrs["labkit_format"] = FORMAT
+    write_netcdf(ds, path)

@@ -1,0 +1,302 @@
+"""Li et al. (2015) analytical model: Hertz contact + Kozeny-Carman pack (thesis chapter 3).
+
+Symbols (thesis): P force [N], p closure stress [MPa], R radius, D1 proppant
+diameter, D initial pack width (fracture aperture), D2 formation thickness,
+E1/nu1 proppant, E2/nu2 formation, K distance coefficient.  Every equation was
+re-derived and checked by units; the implementation works in SI (N, Pa, m), in
+which each equation is dimensionally consistent (p * (1 - nu^2)/E is
+dimensionless, (P C_E / D)^(2/3) is a length).
+
+Hertz relations
+---------------
+(1)  a = (3/4 P C_E R1 R2 / (R1 + R2))^(1/3)              contact radius
+(2)  C_E = (1 - nu1^2)/E1 + (1 - nu2^2)/E2
+(3)  alpha' = (3/4 P C_E) / a                                approach of the centres
+(4)  sphere-plane (R2 -> inf): alpha' = 2 (3/8 P C_E D1)^(2/3) / D1
+(5)  beta = 2 (3/8 P D1 (1 - nu1^2)/E1)^(2/3) / D1           proppant deformation
+(6)  h = alpha' - beta                                       embedment
+(13) sphere-sphere (R1 = R2 = R): alpha' = 2 (3/8 P C_E R)^(2/3) / R
+(14, 15) beta_i = (3/8 P R)^(2/3) (2 (1 - nu_i^2)/E_i)^(2/3) / R
+(16) h = alpha' - beta1 - beta2
+
+Pack under closure (K D1 spacing, P = p (K D1)^2, Eq. 7; p = p0 - pi, Eq. 8;
+formation compression D2 p / E2, Eq. 9).  With c = 2 (3/8)^(2/3) = 1.040042
+(the thesis rounds it to 1.04; labkit uses the exact value):
+
+(10-12) mono-layer: alpha = c D1 (K^2 p C_E)^(2/3) + D2 p/E2, beta = c D1 (K^2 p c1)^(2/3),
+        h = alpha - beta, with c1 = (1 - nu1^2)/E1
+(17-19) multi-layer: beta = c D (K^2 p c1)^(2/3);
+        h = c D1 (K^2 p)^(2/3) [(c1 + c2)^(2/3) - c1^(2/3)] + D2 p/E2;  alpha = beta + h
+(21) phi0 = 1 - pi / (3 sqrt 2) = 0.259520 (face-centred packing; the thesis prints 0.25951)
+(22) r0 = (2 sqrt 3 - 3)/3 R1 = 0.1547 R1   (the thesis' factor 1000 converts mm to um)
+(23) tau0 = sqrt 6 / 2
+(24) phi = (D phi0 - 2 beta) / (D - 2 beta)
+(25) r = (D - 2 beta)/D r0
+(26) tau = sqrt(((D - 2 beta)/D)^2 (tau0^2 - 1) + 1)
+(20) k = phi r^2 / (8 tau^2)             (the thesis equates um^2 with the darcy; labkit
+                                          keeps m^2: 1 D = 0.9869 um^2)
+(27) k w with w = D - 2 alpha (alpha is half the closure, so the aperture loses 2 alpha)
+
+Physical limits: a closure stress <= 0 (fluid pressure above closure) means no
+deformation; where the porosity or the width reaches zero the pack is closed:
+porosity, width, permeability and conductivity are 0 and ``closed`` is True,
+never negative and never NaN.
+
+Reference: Li, K., Gao, Y., Lyu, Y., Wang, M. (2015) New mathematical models for
+calculating proppant embedment and fracture conductivity. SPE Journal 20(3), 496-507.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..units import check_units, ureg
+
+__all__ = [
+    "HERTZ_CONSTANT",
+    "POROSITY_ZERO_CLOSURE",
+    "TORTUOSITY_ZERO_CLOSURE",
+    "PORE_RADIUS_FACTOR",
+    "hertz_contact_radius",
+    "sphere_plane",
+    "sphere_sphere",
+    "monolayer",
+    "multilayer",
+    "multilayer_kernel",
+    "sweep",
+]
+
+HERTZ_CONSTANT = 2.0 * (3.0 / 8.0) ** (2.0 / 3.0)  # 1.040042; "1.04" in Eq. 10-12, 17-19
+POROSITY_ZERO_CLOSURE = 1.0 - np.pi / (3.0 * np.sqrt(2.0))  # Eq. 21
+TORTUOSITY_ZERO_CLOSURE = np.sqrt(6.0) / 2.0  # Eq. 23
+PORE_RADIUS_FACTOR = (2.0 * np.sqrt(3.0) - 3.0) / 3.0  # Eq. 22: r0 = factor * R1
+
+_DEFAULTS = {
+    "proppant_poisson": 0.25,
+    "formation_poisson": 0.22,
+    "formation_thickness": ureg.Quantity(20.0, "mm"),
+    "distance_coefficient": 1.0,
+}
+
+
+def _compliance(modulus, poisson):
+    return (1.0 - np.asarray(poisson, dtype=float) ** 2) / modulus
+
+
+@check_units(force="[force]", radius_1="[length]", radius_2="[length]", proppant_modulus="[pressure]",
+             formation_modulus="[pressure]")
+def hertz_contact_radius(force, radius_1, radius_2, proppant_modulus, formation_modulus, proppant_poisson=0.25,
+                         formation_poisson=0.22):
+    """Eq. 1-2: radius of the contact circle of two elastic spheres."""
+    ce = _compliance(proppant_modulus.to("Pa").magnitude, proppant_poisson) + _compliance(
+        formation_modulus.to("Pa").magnitude, formation_poisson)
+    r1, r2 = radius_1.to("m").magnitude, radius_2.to("m").magnitude
+    a = (0.75 * force.to("N").magnitude * ce * r1 * r2 / (r1 + r2)) ** (1.0 / 3.0)
+    return ureg.Quantity(a, "m").to("mm")
+
+
+@check_units(force="[force]", proppant_diameter="[length]", proppant_modulus="[pressure]",
+             formation_modulus="[pressure]")
+def sphere_plane(force, proppant_diameter, proppant_modulus, formation_modulus, proppant_poisson=0.25,
+                 formation_poisson=0.22):
+    """Eq. 4-6: approach alpha', deformation beta and embedment h of a sphere pressed on a plane.
+
+    Returns a dict of Quantities in mm.
+    """
+    f = np.asarray(force.to("N").magnitude, dtype=float)
+    d1 = np.asarray(proppant_diameter.to("m").magnitude, dtype=float)
+    c1 = _compliance(proppant_modulus.to("Pa").magnitude, proppant_poisson)
+    c2 = _compliance(formation_modulus.to("Pa").magnitude, formation_poisson)
+    approach = 2.0 * (0.375 * f * (c1 + c2) * d1) ** (2.0 / 3.0) / d1
+    beta = 2.0 * (0.375 * f * d1 * c1) ** (2.0 / 3.0) / d1
+    mm = lambda x: ureg.Quantity(x, "m").to("mm")  # noqa: E731
+    return {"approach": mm(approach), "beta": mm(beta), "embedment": mm(approach - beta)}
+
+
+@check_units(force="[force]", radius="[length]", modulus_1="[pressure]", modulus_2="[pressure]")
+def sphere_sphere(force, radius, modulus_1, modulus_2, poisson_1=0.25, poisson_2=0.25):
+    """Eq. 13-16: two equal spheres: approach, the deformation of each, embedment (mm)."""
+    f = np.asarray(force.to("N").magnitude, dtype=float)
+    r = np.asarray(radius.to("m").magnitude, dtype=float)
+    c1 = _compliance(modulus_1.to("Pa").magnitude, poisson_1)
+    c2 = _compliance(modulus_2.to("Pa").magnitude, poisson_2)
+    base = (0.375 * f * r) ** (2.0 / 3.0) / r
+    approach = 2.0 * base * (c1 + c2) ** (2.0 / 3.0)
+    beta_1 = base * (2.0 * c1) ** (2.0 / 3.0)
+    beta_2 = base * (2.0 * c2) ** (2.0 / 3.0)
+    mm = lambda x: ureg.Quantity(x, "m").to("mm")  # noqa: E731
+    return {"approach": mm(approach), "beta_1": mm(beta_1), "beta_2": mm(beta_2),
+            "embedment": mm(approach - beta_1 - beta_2)}
+
+
+def multilayer_kernel(stress, d1, d, e1, e2, nu1=0.25, nu2=0.22, d2=0.02, k=1.0):
+    """Unit-free multi-layer model (SI: Pa, m); returns a dict of arrays (m, m^2, m^3, -).
+
+    All inputs broadcast.  Never returns NaN or negative values for positive
+    moduli and lengths.
+    """
+    p = np.clip(np.asarray(stress, dtype=float), 0.0, None)  # Eq. 8 note: p <= 0 -> no deformation
+    d1, d, e1, e2 = (np.asarray(x, dtype=float) for x in (d1, d, e1, e2))
+    c1 = _compliance(e1, nu1)
+    c2 = _compliance(e2, nu2)
+    kp = np.asarray(k, dtype=float) ** 2 * p
+    beta = HERTZ_CONSTANT * d * np.cbrt(kp * c1) ** 2  # Eq. 18
+    embed = HERTZ_CONSTANT * d1 * np.cbrt(kp) ** 2 * (np.cbrt(c1 + c2) ** 2 - np.cbrt(c1) ** 2) + d2 * p / e2  # Eq. 19
+    alpha = beta + embed  # Eq. 17
+    phi0 = POROSITY_ZERO_CLOSURE
+    r0 = PORE_RADIUS_FACTOR * d1 / 2.0
+    tau0 = TORTUOSITY_ZERO_CLOSURE
+    free = d - 2.0 * beta  # pack thickness left by the grain deformation
+    width = d - 2.0 * alpha
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        porosity = np.where(free > 0, (d * phi0 - 2.0 * beta) / free, 0.0)  # Eq. 24
+    closed = (porosity <= 0) | (width <= 0) | (free <= 0)
+    shrink = np.clip(free / d, 0.0, 1.0)
+    porosity = np.where(closed, 0.0, porosity)
+    pore_radius = np.where(closed, 0.0, shrink * r0)  # Eq. 25
+    tortuosity = np.sqrt(shrink**2 * (tau0**2 - 1.0) + 1.0)  # Eq. 26 (>= 1, finite)
+    permeability = np.where(closed, 0.0, porosity * pore_radius**2 / (8.0 * tortuosity**2))  # Eq. 20
+    width = np.where(closed & (width < 0), 0.0, np.clip(width, 0.0, None))
+    conductivity = np.where(closed, 0.0, permeability * width)  # Eq. 27
+    shape = np.broadcast_shapes(p.shape, d1.shape, d.shape, e1.shape, e2.shape, np.shape(kp))
+    out = {"alpha": alpha, "beta": beta, "embedment": embed, "porosity": porosity, "pore_radius": pore_radius,
+           "tortuosity": tortuosity, "permeability": permeability, "width": width,
+           "conductivity": conductivity, "closed": closed}
+    return {name: np.broadcast_to(v, shape) for name, v in out.items()}
+
+
+_ATTRS = {
+    "alpha": ("m", "half the closure of the aperture (Eq. 17)"),
+    "beta": ("m", "proppant deformation (Eq. 18)"),
+    "embedment": ("m", "proppant embedment into the formation (Eq. 19)"),
+    "porosity": ("1", "pack porosity (Eq. 24)"),
+    "pore_radius": ("m", "pore-throat radius (Eq. 25)"),
+    "tortuosity": ("1", "pore tortuosity (Eq. 26)"),
+    "permeability": ("m2", "Kozeny-Carman permeability (Eq. 20)"),
+    "width": ("m", "pack width D - 2 alpha (Eq. 27)"),
+    "conductivity": ("m3", "fracture conductivity k w (Eq. 27)"),
+    "closed": ("", "True where the pack is closed (porosity or width <= 0)"),
+}
+
+
+def _to_dataset(values: dict, dims, coords=None, inputs=None, title=""):
+    import xarray as xr
+
+    data_vars = {}
+    for name, v in values.items():
+        unit, long_name = _ATTRS[name]
+        attrs = {"long_name": long_name}
+        if unit:
+            attrs["units"] = unit
+        data_vars[name] = (dims, np.array(v), attrs)
+    ds = xr.Dataset(data_vars, coords=coords or {})
+    ds.attrs.update(model="Li et al. (2015), thesis chapter 3", title=title,
+                    hertz_constant=HERTZ_CONSTANT)
+    for key, val in (inputs or {}).items():
+        ds.attrs[f"input_{key}"] = str(val)
+    return ds
+
+
+def _dims_for(shape):
+    if len(shape) == 0:
+        return ()
+    if len(shape) == 1:
+        return ("point",)
+    return tuple(f"dim_{i}" for i in range(len(shape)))
+
+
+_MULTI_UNITS = dict(closure_stress="[pressure]", proppant_diameter="[length]", initial_width="[length]",
+                    proppant_modulus="[pressure]", formation_modulus="[pressure]", formation_thickness="[length]")
+
+
+@check_units(**_MULTI_UNITS)
+def multilayer(closure_stress, proppant_diameter, initial_width, proppant_modulus, formation_modulus,
+               proppant_poisson=0.25, formation_poisson=0.22, formation_thickness=_DEFAULTS["formation_thickness"],
+               distance_coefficient=1.0):
+    """Multi-layer pack under closure: Eq. 17-19 and 20-27.
+
+    Parameters
+    ----------
+    closure_stress : [pressure]   net closure stress p (<= 0: no deformation)
+    proppant_diameter : [length]  D1
+    initial_width : [length]      D, the pack width at zero closure
+    proppant_modulus, formation_modulus : [pressure]   E1, E2
+    proppant_poisson, formation_poisson : float         nu1, nu2
+    formation_thickness : [length]  D2 (default 20 mm)
+    distance_coefficient : float    K (1 when the grains touch)
+
+    All broadcast (numpy rules).  Returns an xarray Dataset in SI with the
+    variables alpha, beta, embedment, porosity, pore_radius, tortuosity,
+    permeability, width, conductivity, closed.  Validity: linear elastic grains
+    that deform and embed but do not crush; 10-1e6 MPa moduli, 0-30,000 psi and
+    0.1-3 mm grains stay finite.
+    """
+    res = multilayer_kernel(
+        closure_stress.to("Pa").magnitude, proppant_diameter.to("m").magnitude, initial_width.to("m").magnitude,
+        proppant_modulus.to("Pa").magnitude, formation_modulus.to("Pa").magnitude, proppant_poisson,
+        formation_poisson, formation_thickness.to("m").magnitude, distance_coefficient)
+    shape = res["alpha"].shape
+    return _to_dataset(res, _dims_for(shape), title="multi-layer pack")
+
+
+@check_units(closure_stress="[pressure]", proppant_diameter="[length]", proppant_modulus="[pressure]",
+             formation_modulus="[pressure]", formation_thickness="[length]")
+def monolayer(closure_stress, proppant_diameter, proppant_modulus, formation_modulus, proppant_poisson=0.25,
+              formation_poisson=0.22, formation_thickness=_DEFAULTS["formation_thickness"], distance_coefficient=1.0):
+    """Mono-layer pattern: Eq. 10-12 (the aperture of one layer is D1).
+
+    Returns alpha, beta, embedment, width (D1 - 2 alpha, floored at 0) and closed.
+    The thesis gives no mono-layer permeability, so none is computed.
+    """
+    p = np.clip(np.asarray(closure_stress.to("Pa").magnitude, dtype=float), 0.0, None)
+    d1 = np.asarray(proppant_diameter.to("m").magnitude, dtype=float)
+    e1, e2 = proppant_modulus.to("Pa").magnitude, formation_modulus.to("Pa").magnitude
+    c1, c2 = _compliance(e1, proppant_poisson), _compliance(e2, formation_poisson)
+    d2 = formation_thickness.to("m").magnitude
+    kp = float(distance_coefficient) ** 2 * p if np.ndim(distance_coefficient) == 0 else \
+        np.asarray(distance_coefficient) ** 2 * p
+    alpha = HERTZ_CONSTANT * d1 * np.cbrt(kp * (c1 + c2)) ** 2 + d2 * p / e2  # Eq. 10
+    beta = HERTZ_CONSTANT * d1 * np.cbrt(kp * c1) ** 2  # Eq. 11
+    embed = alpha - beta  # Eq. 12
+    width = d1 - 2.0 * alpha
+    closed = width <= 0
+    res = {"alpha": alpha, "beta": beta, "embedment": embed, "width": np.clip(width, 0.0, None),
+           "closed": closed}
+    shape = np.broadcast_shapes(*(np.shape(v) for v in res.values()))
+    res = {k: np.broadcast_to(v, shape) for k, v in res.items()}
+    return _to_dataset(res, _dims_for(shape), title="mono-layer pattern")
+
+
+def sweep(model="multilayer", **params):
+    """Evaluate a model over the outer product of every array-valued parameter.
+
+    Each parameter given as a 1-d Quantity becomes a dimension named after it
+    (with its values, in the given unit, as the coordinate); scalars are held.
+
+    >>> from labkit.units import Quantity as Q
+    >>> ds = sweep(closure_stress=Q([0, 5000, 10000], "psi"), proppant_modulus=Q([2e3, 1e4], "MPa"),
+    ...            proppant_diameter=Q(0.936, "mm"), initial_width=Q(5, "mm"), formation_modulus=Q(2e3, "MPa"))
+    >>> ds["conductivity"].dims
+    ('closure_stress', 'proppant_modulus')
+    """
+    func = {"multilayer": multilayer, "monolayer": monolayer}[model]
+    swept = [k for k, v in params.items() if np.ndim(getattr(v, "magnitude", v)) == 1]
+    n = len(swept)
+    call = dict(params)
+    coords = {}
+    for axis, name in enumerate(swept):
+        v = params[name]
+        shape = [1] * n
+        shape[axis] = -1
+        mag = np.asarray(getattr(v, "magnitude", v), dtype=float)
+        if hasattr(v, "magnitude"):
+            call[name] = ureg.Quantity(mag.reshape(shape), v.units)
+            coords[name] = (name, mag, {"units": f"{v.units:~}"})
+        else:
+            call[name] = mag.reshape(shape)
+            coords[name] = (name, mag)
+    ds = func(**call)
+    dims = tuple(swept)
+    renamed = {old: new for old, new in zip(ds[next(iter(ds.data_vars))].dims, dims)}
+    ds = ds.rename(renamed) if renamed else ds
+    # broadcast dims of size 1 when a variable does not depend on a swept parameter
+    return ds.assign_coords({k: v for k, v in coords.items()})

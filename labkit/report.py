@@ -1,0 +1,201 @@
+"""Figures (plotly) and the self-contained, offline HTML report.
+
+The report embeds plotly.js once, inline (no CDN, no network), so it opens on a
+lab PC without internet and can be archived with the run.  The figure functions
+are shared with the dashboard.
+"""
+from __future__ import annotations
+
+import html
+import json
+from datetime import datetime, timezone
+
+import numpy as np
+
+from . import __version__
+
+__all__ = ["stress_figure", "difference_figure", "build_report", "LAB_UNITS"]
+
+PSI = 6894.757293168361
+DARCY = 9.869233e-13
+MD_FT = 1e-3 * DARCY * 0.3048
+
+#: quantity -> (stages column, factor SI -> lab, axis label)
+LAB_UNITS = {
+    "permeability": ("permeability_D", 1 / DARCY, "permeability [D]"),
+    "width": ("width_mm", 1e3, "pack width [mm]"),
+    "conductivity": ("conductivity_mDft", 1 / MD_FT, "conductivity [mD·ft]"),
+}
+_COLOURS = ["#1f4e79", "#c0504d", "#2e7d32", "#8e44ad", "#e67e22", "#16a085"]
+
+
+def stress_figure(quantity, stages=None, curves=None, title=None):
+    """Measured stage values and model curves of one quantity against closure stress."""
+    import plotly.graph_objects as go
+
+    col, factor, label = LAB_UNITS[quantity]
+    fig = go.Figure()
+    if stages is not None and col in stages.columns:
+        fig.add_trace(go.Scatter(x=stages["closure_stress_psi"], y=stages[col], mode="lines+markers",
+                                 name="measured", line=dict(color="black", width=2), marker=dict(size=9)))
+    for i, (name, ds) in enumerate((curves or {}).items()):
+        if quantity not in ds:
+            continue
+        many = ds.sizes.get("closure_stress", 0) > 12
+        fig.add_trace(go.Scatter(x=ds["closure_stress"].values / PSI, y=ds[quantity].values * factor,
+                                 mode="lines" if many else "lines+markers", name=name,
+                                 line=dict(color=_COLOURS[i % len(_COLOURS)], dash="dash")))
+    fig.update_layout(title=title or f"{quantity.capitalize()} against closure stress",
+                      xaxis_title="closure stress [psi]", yaxis_title=label, template="plotly_white",
+                      height=380, margin=dict(l=60, r=20, t=50, b=50), legend=dict(orientation="h", y=-0.2))
+    return fig
+
+
+def difference_figure(comparison, tolerance_percent=None):
+    """Relative differences (measured - model) / model in percent against stress (thesis Fig. 87)."""
+    import plotly.graph_objects as go
+
+    fig = go.Figure()
+    table = comparison.table
+    for i, q in enumerate(("permeability", "width", "conductivity")):
+        sub = table[table["quantity"] == q]
+        if sub.empty:
+            continue
+        fig.add_trace(go.Scatter(x=sub["closure_stress_psi"], y=sub["rel_diff_percent"], mode="lines+markers",
+                                 name=q, line=dict(color=_COLOURS[i])))
+    tol = tolerance_percent if tolerance_percent is not None else 100 * comparison.tolerance
+    for sign in (1, -1):
+        fig.add_hline(y=sign * tol, line=dict(color="grey", dash="dot"))
+    fig.update_layout(title=f"Relative difference to {comparison.model_name} (tolerance ±{tol:g} %)",
+                      xaxis_title="closure stress [psi]", yaxis_title="(measured - model) / model [%]",
+                      template="plotly_white", height=380, margin=dict(l=60, r=20, t=50, b=50),
+                      legend=dict(orientation="h", y=-0.2))
+    return fig
+
+
+def _esc(x):
+    return html.escape(str(x), quote=True)
+
+
+def _fmt(v, digits=4):
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
+    if isinstance(v, (int, np.integer)):
+        return f"{int(v)}"
+    if isinstance(v, (float, np.floating)):
+        if not np.isfinite(v):
+            return "–"
+        return f"{v:.{digits}g}"
+    return _esc(v)
+
+
+def _table(frame, columns=None, digits=5):
+    cols = columns or list(frame.columns)
+    cols = [c for c in cols if c in frame.columns]
+    head = "".join(f"<th>{_esc(c)}</th>" for c in cols)
+    body = "".join("<tr>" + "".join(f"<td>{_fmt(r[c], digits)}</td>" for c in cols) + "</tr>"
+                   for _, r in frame.iterrows())
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _kv(items):
+    rows = "".join(f"<tr><th>{_esc(k)}</th><td>{_fmt(v) if not isinstance(v, str) else _esc(v)}</td></tr>"
+                   for k, v in items)
+    return f"<table class='kv'><tbody>{rows}</tbody></table>"
+
+
+_CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2em auto;max-width:1100px;color:#222}
+h1{font-size:1.6em;margin-bottom:.2em} h2{border-bottom:2px solid #1f4e79;padding-bottom:.2em;margin-top:2em}
+table{border-collapse:collapse;margin:.6em 0;font-size:.88em} th,td{border:1px solid #ccc;padding:.25em .5em}
+th{background:#eef3f8;text-align:left} td{text-align:right} table.kv td{text-align:left}
+.pass{color:#2e7d32;font-weight:bold} .fail{color:#c0504d;font-weight:bold} .muted{color:#777}
+.grid{display:grid;grid-template-columns:1fr 1fr;gap:1em} .warning{color:#b35c00} .info{color:#555}
+"""
+
+
+def build_report(stages, *, run=None, qc=None, comparison=None, curves=None, inputs=None, title=None):
+    """The HTML text of a report.
+
+    stages : DataFrame (stages.csv); run : dict (run.json) or None; qc : dict (qc.json) or None;
+    comparison : :class:`labkit.validation.Comparison` or None; curves : name -> model Dataset;
+    inputs : list of (label, sha256) for provenance.
+    """
+    from plotly.offline import get_plotlyjs
+
+    run = run or {}
+    curves = curves or {}
+    source = run.get("source", "run")
+    title = title or (f"Validation of {source} against {comparison.model_name}" if comparison
+                      else f"Conductivity report: {source}")
+    figs = [stress_figure(q, stages, curves, title=f"{q.capitalize()} against closure stress")
+            for q in ("permeability", "width", "conductivity")]
+    if comparison is not None and len(comparison.table):
+        figs.append(difference_figure(comparison))
+    fig_html = "".join(
+        f"<div>{f.to_html(full_html=False, include_plotlyjs=False, config={'displayModeBar': False})}</div>"
+        for f in figs)
+    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{_esc(title)}</title>",
+             f"<style>{_CSS}</style><script type='text/javascript'>{get_plotlyjs()}</script></head><body>",
+             f"<h1>{_esc(title)}</h1>",
+             f"<p class='muted'>labkit {__version__} · generated "
+             f"{datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}</p>"]
+    if comparison is not None:
+        verdict = "PASS" if comparison.passed else "FAIL"
+        parts.append(f"<h2>Verdict</h2><p class='{verdict.lower()}'>{verdict}: every compared quantity within "
+                     f"±{100 * comparison.tolerance:g} % of {_esc(comparison.model_name)}</p>" if comparison.passed
+                     else f"<h2>Verdict</h2><p class='fail'>FAIL: some quantity differs by more than "
+                          f"±{100 * comparison.tolerance:g} % from {_esc(comparison.model_name)}</p>")
+        srows = [(q, f"{s['max_abs_rel_diff_percent']:.2f} % max, {s['rms_rel_diff_percent']:.2f} % RMS over "
+                     f"{s['n']} stress(es): {'pass' if s['pass'] else 'fail'}" if s["n"] else "no common stresses")
+                 for q, s in comparison.summary.items()]
+        parts.append(_kv(srows))
+        parts.append("<p class='muted'>Relative difference = (measured − model) / model, as thesis Tables 10–11. "
+                     "API RP 19D between-lab variance can reach 20 % (Richard et al. 2019).</p>")
+    parts.append("<h2>Figures</h2><div class='grid'>" + fig_html + "</div>")
+    if comparison is not None:
+        parts.append("<h2>Differences</h2>")
+        for q in ("permeability", "width", "conductivity"):
+            sub = comparison.table[comparison.table["quantity"] == q]
+            if len(sub):
+                parts.append(f"<h3>{_esc(q)} [{_esc(sub['unit'].iloc[0])}]</h3>")
+                parts.append(_table(sub, ["closure_stress_psi", "measured", "model", "abs_diff", "rel_diff_percent",
+                                          "interpolated", "within_tolerance"]))
+        if comparison.excluded:
+            parts.append("<h3>Left out (never extrapolated)</h3>")
+            parts.append("<ul>" + "".join(f"<li>{_esc(e['quantity'])} at {e['closure_stress_psi']:.0f} psi: "
+                                           f"{_esc(e['reason'])}</li>" for e in comparison.excluded) + "</ul>")
+        parts.append("<h3>Model provenance</h3>")
+        parts.append(_kv([(k, v) for k, v in comparison.model_attrs.items()]))
+    parts.append("<h2>Stages</h2>")
+    parts.append(_table(stages, ["stage", "kind", "closure_stress_psi", "hold_hours", "temperature_C", "viscosity_cP",
+                                 "width_mm", "permeability_D", "permeability_D_std", "conductivity_mDft",
+                                 "multirate_permeability_D", "multirate_r2", "n_records"]))
+    parts.append("<h2>QC against API RP 19D</h2>")
+    if qc:
+        checks = [c for c in qc.get("checks", []) if c.get("status") in ("pass", "fail", "skipped")]
+        parts.append("<table><thead><tr><th>check</th><th>status</th><th>detail</th></tr></thead><tbody>" + "".join(
+            f"<tr><td>{_esc(c['check'])}</td><td class='{'fail' if c['status'] == 'fail' else 'pass' if c['status'] == 'pass' else 'muted'}'>"
+            f"{_esc(c['status'])}</td><td style='text-align:left'>{_esc(c['detail'])}</td></tr>" for c in checks)
+            + "</tbody></table>")
+        findings = qc.get("findings", [])
+        if findings:
+            parts.append("<ul>" + "".join(
+                f"<li class='{_esc(f['severity'])}'>[{_esc(f['severity'])}] {_esc(f['message'])}"
+                + (f" (first at line {f['first_line']})" if f.get("first_line") else "") + "</li>"
+                for f in findings) + "</ul>")
+    else:
+        parts.append("<p class='muted'>no qc.json beside the stages</p>")
+    parts.append("<h2>Run metadata and provenance</h2>")
+    meta_items = [("source", run.get("source", "–")), ("raw file sha256", run.get("sha256", "–")),
+                  ("records", run.get("row_count", "–")), ("viscosity method", run.get("viscosity_method", "–")),
+                  ("config hash", run.get("config_hash", "–")), ("processed with labkit", run.get("labkit_version", "–")),
+                  ("report by labkit", __version__)]
+    for label, digest in inputs or []:
+        meta_items.append((f"input: {label}", digest))
+    parts.append(_kv(meta_items))
+    if run.get("config"):
+        parts.append("<details><summary>run configuration</summary><pre>"
+                     + _esc(json.dumps(run["config"], indent=2, default=str)) + "</pre></details>")
+    parts.append("</body></html>")
+    return "".join(parts)
