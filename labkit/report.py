@@ -14,7 +14,7 @@ import numpy as np
 
 from . import __version__
 
-__all__ = ["stress_figure", "difference_figure", "build_report", "LAB_UNITS"]
+__all__ = ["stress_figure", "difference_figure", "build_report", "LAB_UNITS", "downsample_minmax"]
 
 PSI = 6894.757293168361
 DARCY = 9.869233e-13
@@ -27,6 +27,30 @@ LAB_UNITS = {
     "conductivity": ("conductivity_mDft", 1 / MD_FT, "conductivity [mD·ft]"),
 }
 _COLOURS = ["#1f4e79", "#c0504d", "#2e7d32", "#8e44ad", "#e67e22", "#16a085"]
+
+
+def downsample_minmax(y, max_points=5000):
+    """Indices of ``y`` to draw: the first, min and max of each bucket, at most ``max_points``.
+
+    Each of ``max_points // 3`` equal buckets of consecutive records keeps its
+    first, smallest and largest value, so spikes and steps survive while a
+    90,000-record series draws ~5,000 points.  NaN never wins a bucket (an
+    all-NaN bucket keeps its first index, which draws as a gap).  Statistics are
+    never computed from the result: it is for display only.
+    """
+    y = np.asarray(y, dtype=float)
+    n = y.size
+    if n <= max_points:
+        return np.arange(n)
+    n_buckets = max(1, max_points // 3)
+    size = int(np.ceil(n / n_buckets))
+    pad = n_buckets * size - n
+    hi = np.concatenate([np.where(np.isnan(y), -np.inf, y), np.full(pad, -np.inf)]).reshape(n_buckets, size)
+    lo = np.concatenate([np.where(np.isnan(y), np.inf, y), np.full(pad, np.inf)]).reshape(n_buckets, size)
+    base = np.arange(n_buckets) * size
+    idx = np.concatenate([base, base + hi.argmax(axis=1), base + lo.argmin(axis=1)])
+    idx = np.unique(idx[idx < n])
+    return idx
 
 
 def stress_figure(quantity, stages=None, curves=None, title=None):

@@ -1,0 +1,38 @@
+"""labkit dashboard: `streamlit run app/streamlit_app.py`.
+
+Pages: Upload, Run explorer, Validation, Model sandbox, Benchmarks.  The pages
+only lay out widgets and call the labkit library; no physics lives here.
+"""
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+if str(HERE) not in sys.path:
+    sys.path.insert(0, str(HERE))
+
+import streamlit as st  # noqa: E402
+
+import support  # noqa: E402
+
+st.set_page_config(page_title="labkit", page_icon="🧪", layout="wide")
+try:
+    support.preload_sample()
+except Exception as exc:  # noqa: BLE001 - never a crash page
+    support.show_error(exc)
+preloaded = support.current_run() is not None and st.session_state.get("preload_done")
+
+pages = [
+    st.Page(str(HERE / "views" / "upload.py"), title="Upload", icon="📤", default=not preloaded),
+    st.Page(str(HERE / "views" / "explorer.py"), title="Run explorer", icon="📈", default=bool(preloaded)),
+    st.Page(str(HERE / "views" / "validation.py"), title="Validation", icon="⚖️"),
+    st.Page(str(HERE / "views" / "sandbox.py"), title="Model sandbox", icon="🎛️"),
+    st.Page(str(HERE / "views" / "benchmarks.py"), title="Benchmarks", icon="⏱️"),
+]
+nav = st.navigation(pages)
+with st.sidebar:
+    run = support.current_run()
+    if run:
+        st.caption(f"Current run: **{run['name']}**  \nsha256 {run['sha256'][:12]}…")
+    else:
+        st.caption("No run loaded yet.")
+nav.run()

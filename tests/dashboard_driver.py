@@ -1,0 +1,117 @@
+"""Drive the real dashboard: a Streamlit server on localhost and headless Chromium (selenium).
+
+Used by tests/test_dashboard_e2e.py and benchmarks/bench_dashboard.py.  Chromium
+and its driver come from Debian's packages (``chromium``, ``chromium-driver``),
+installed by .ci/run; nothing is downloaded at run time.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+from contextlib import contextmanager
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+APP = ROOT / "app" / "streamlit_app.py"
+CHROMIUM = os.environ.get("LABKIT_CHROMIUM", "/usr/bin/chromium")
+CHROMEDRIVER = os.environ.get("LABKIT_CHROMEDRIVER", "/usr/bin/chromedriver")
+
+
+def browser_available() -> bool:
+    return Path(CHROMIUM).exists() and Path(CHROMEDRIVER).exists()
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextmanager
+def streamlit_server(data_dir, timeout=60.0):
+    """Start ``streamlit run app/streamlit_app.py`` on 127.0.0.1; yield its URL; stop it."""
+    port = free_port()
+    env = dict(os.environ, LABKIT_DATA=str(data_dir), STREAMLIT_BROWSER_GATHER_USAGE_STATS="false")
+    log = tempfile.TemporaryFile()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "streamlit", "run", str(APP), "--server.port", str(port), "--server.address",
+         "127.0.0.1", "--server.headless", "true", "--browser.gatherUsageStats", "false",
+         "--server.fileWatcherType", "none"],
+        cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                with urllib.request.urlopen(f"{url}/_stcore/health", timeout=2) as r:
+                    if r.read().strip() == b"ok":
+                        break
+            except OSError:
+                pass
+            if proc.poll() is not None or time.monotonic() > deadline:
+                log.seek(0)
+                raise RuntimeError(f"streamlit did not start:\n{log.read().decode(errors='replace')[-3000:]}")
+            time.sleep(0.3)
+        yield url
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        log.close()
+
+
+@contextmanager
+def chromium(width=1400, height=1800):
+    """Headless Chromium through selenium, with the flags this sandbox needs."""
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    profile = tempfile.mkdtemp(prefix="labkit-chromium-")
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                "--disable-dev-shm-usage", f"--user-data-dir={profile}", f"--window-size={width},{height}"):
+        opts.add_argument(arg)
+    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
+    try:
+        yield driver
+    finally:
+        driver.quit()
+        shutil.rmtree(profile, ignore_errors=True)
+
+
+def upload_and_open_explorer(driver, url, log_path, timeout=120):
+    """Upload ``log_path`` on the Upload page, process it, open the explorer.
+
+    Returns ``{"process_s": ..., "explorer_s": ...}``: seconds from pressing
+    "Process run" to the success message, and from clicking the explorer link
+    to every trace of its figure drawn next to the stage table.
+    """
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support import expected_conditions as EC
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    wait = WebDriverWait(driver, timeout)
+    driver.get(url)
+    wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, "input[type=file]"))).send_keys(str(log_path))
+    button = wait.until(EC.element_to_be_clickable((By.XPATH, "//button[.//p[text()='Process run']]")))
+    t0 = time.perf_counter()
+    button.click()
+    wait.until(EC.presence_of_element_located((By.XPATH, "//*[contains(text(),'Processed ')]")))
+    process_s = time.perf_counter() - t0
+    link = wait.until(EC.element_to_be_clickable((By.XPATH, "//a[.//*[contains(text(),'Open the run explorer')]]")))
+    t0 = time.perf_counter()
+    link.click()
+    wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, "[data-testid='stDataFrame']")))
+    wait.until(lambda d: len(d.find_elements(By.CSS_SELECTOR, ".js-plotly-plot .scatterlayer .trace")) >= 7)
+    explorer_s = time.perf_counter() - t0
+    return {"process_s": process_s, "explorer_s": explorer_s}
