@@ -25,6 +25,7 @@ pages = [
     st.Page(str(HERE / "views" / "upload.py"), title="Upload", icon="📤", default=not preloaded),
     st.Page(str(HERE / "views" / "explorer.py"), title="Run explorer", icon="📈", default=bool(preloaded)),
     st.Page(str(HERE / "views" / "validation.py"), title="Validation", icon="⚖️"),
+    st.Page(str(HERE / "views" / "catalog.py"), title="Catalog", icon="🗂️"),
     st.Page(str(HERE / "views" / "sandbox.py"), title="Model sandbox", icon="🎛️"),
     st.Page(str(HERE / "views" / "benchmarks.py"), title="Benchmarks", icon="⏱️"),
 ]

@@ -41,7 +41,10 @@ def user_errors():
     from labkit.pipeline import RunDataError
     from labkit.storage import StorageError
 
-    return (IngestError, ConfigError, FluidRangeError, ModelDataError, RunDataError, StorageError)
+    from labkit.catalog import CatalogError
+
+    return (IngestError, ConfigError, FluidRangeError, ModelDataError, RunDataError, StorageError, CatalogError,
+            ProcessingFailed)
 
 
 def show_error(exc: Exception):
@@ -125,25 +128,64 @@ def preview(raw_path: str, sha256: str, column_map_json: str, decimal: str | Non
     return meta
 
 
+class ProcessingFailed(ValueError):
+    """The catalog recorded a failure for this run (its message names file, line, column)."""
+
+
+def effective_config(config_json: str, viscosity: str, salinity: float) -> dict:
+    cfg = json.loads(config_json) if config_json else {}
+    cfg.setdefault("fluid", {})
+    cfg["fluid"]["viscosity_method"] = viscosity
+    cfg["fluid"]["salinity_wt_percent"] = float(salinity)
+    return cfg
+
+
 @st.cache_resource(show_spinner="Processing the run…", max_entries=8)
 def processed(raw_path: str, sha256: str, name: str, config_json: str, column_map_json: str,
               viscosity: str, salinity: float, decimal: str | None):
-    """The reduction of a run, cached by (file hash, settings); outputs written under derived/."""
-    import hashlib
-    import warnings
+    """A run processed through the catalog (so dashboard uploads are catalog runs), cached by hash and settings.
 
-    from labkit.config import RunConfig
-    from labkit.pipeline import process_file
+    Returns ``(ReductionResult, derived folder)``; the result is read back from the
+    catalog's derived outputs (records.nc, stages.csv, qc.json, run.json).
+    """
+    import pandas as pd
+    import xarray as xr
 
-    config = RunConfig.from_dict(json.loads(config_json) if config_json else {}, source="dashboard")
-    cmap = json.loads(column_map_json) if column_map_json else None
-    key = hashlib.sha256(f"{sha256}|{config_json}|{column_map_json}|{viscosity}|{salinity}|{decimal}".encode())
-    out = data_root() / "derived" / key.hexdigest()[:24]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        result, out_dir = process_file(raw_path, config=config, out_dir=out, viscosity_method=viscosity,
-                                       salinity=salinity, column_map=cmap, decimal=decimal, name=name)
-    return result, str(out_dir)
+    from labkit.catalog import Catalog
+    from labkit.reduction import ReductionResult
+
+    cfg = effective_config(config_json, viscosity, salinity)
+    read = {"column_map": json.loads(column_map_json) if column_map_json else None, "decimal": decimal}
+    with Catalog(data_root()) as cat:
+        run_id, _ = cat.add(raw_path, config=cfg, meta={"added_via": "dashboard"}, read_options=read)
+        run = cat.ensure_processed(run_id)
+        root = cat.root
+    if run["status"] != "processed":
+        raise ProcessingFailed(run["error"] or f"run {run_id} could not be processed")
+    out = root / run["derived_dir"]
+    with xr.open_dataset(out / "records.nc") as ds:
+        records = ds.load()
+    stages = pd.read_csv(out / "stages.csv")
+    qc = json.loads((out / "qc.json").read_text(encoding="utf-8"))
+    meta = json.loads((out / "run.json").read_text(encoding="utf-8"))
+    meta["run_id"] = run_id
+    return ReductionResult(records, stages, qc, meta), str(out)
+
+
+def open_catalog_run(run: dict):
+    """Make a catalog run the session's current run."""
+    from labkit.storage import data_dir
+
+    cfg = json.loads(run["config_json"] or "{}")
+    fluid = cfg.get("fluid", {})
+    read = json.loads(run.get("read_options_json") or "{}")
+    st.session_state["run"] = {
+        "name": run["original_name"], "sha256": run["raw_sha256"], "raw_path": str(data_dir() / run["raw_path"]),
+        "config_json": run["config_json"], "config_name": None,
+        "column_map_json": json.dumps(read["column_map"], sort_keys=True) if read.get("column_map") else "",
+        "viscosity": fluid.get("viscosity_method", "auto"), "salinity": float(fluid.get("salinity_wt_percent", 2.0)),
+        "decimal": read.get("decimal"),
+    }
 
 
 def run_result(run):

@@ -109,3 +109,15 @@ def test_preloaded_sample_opens_on_the_explorer(tmp_path, monkeypatch):
     assert not at.exception
     assert at.title[0].value == "Run explorer: synthetic_run.tsv.gz"
     assert len(at.get("plotly_chart")) == 1
+
+
+def test_catalog_page_lists_dashboard_uploads(app):
+    load_sample(app)
+    app.switch_page("views/catalog.py").run()
+    assert not app.exception
+    table = app.dataframe[0].value
+    assert list(table["name"]) == ["synthetic_run.tsv.gz"] and list(table["status"]) == ["processed"]
+    assert list(table["stages"]) == [6]
+    next(b for b in app.button if b.label == "Open in the explorer").click().run()
+    assert not app.exception
+    assert app.title[0].value == "Run explorer: synthetic_run.tsv.gz"
