@@ -188,6 +188,18 @@ def open_catalog_run(run: dict):
     }
 
 
+def page_run(title: str):
+    """The session's run and its processed result for a page titled ``"{title}: <run name>"``."""
+    run = require_run()
+    st.title(f"{title}: {run['name']}")
+    try:
+        result, out_dir = run_result(run)
+    except Exception as exc:  # noqa: BLE001 - shown in plain words, never a crash page
+        show_error(exc)
+        st.stop()
+    return run, result, out_dir
+
+
 def run_result(run):
     return processed(run["raw_path"], run["sha256"], run["name"], run["config_json"], run["column_map_json"],
                      run["viscosity"], run["salinity"], run.get("decimal"))

@@ -10,6 +10,8 @@ from datetime import datetime, timezone
 
 import numpy as np
 
+from .constants import PSI
+
 __all__ = ["viscosity_benchmark", "realistic_log_states"]
 
 
@@ -23,7 +25,7 @@ def realistic_log_states(n=100_000, seed=7, hot=True):
         t = 121.1 + 0.3 * np.sin(np.linspace(0, 20, n)) + 0.12 * rng.standard_normal(n)
     else:
         t = np.linspace(21.5, 78.0, n) + 0.1 * rng.standard_normal(n)
-    p = 400 * 6894.757 + 101325 + 2.5 * 6894.757 * rng.standard_normal(n)
+    p = 400 * PSI + 101325 + 2.5 * PSI * rng.standard_normal(n)
     return t + 273.15, p
 
 

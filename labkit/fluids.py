@@ -63,6 +63,7 @@ from importlib import resources
 
 import numpy as np
 
+from .constants import PSI, ZERO_CELSIUS
 from .units import UnitsError, check_units, ureg
 
 __all__ = [
@@ -93,7 +94,6 @@ METHOD_MAX_ERROR = {
 AUTO_TOLERANCE = 5e-4
 
 KCL_MOLAR_MASS = 74.5513e-3  # kg/mol (IUPAC atomic weights)
-ZERO_CELSIUS = 273.15
 
 
 class FluidRangeError(ValueError):
@@ -192,7 +192,7 @@ def _warn_outside(name, values, lo, hi, what):
 def _mccain_kernel(t_k, p_pa, salinity):
     """McCain (1991): mu1 = A T^-B [cP, T in degF]; mu/mu1 = 0.9994 + 4.0295e-5 p + 3.1062e-9 p^2 [p in psia]."""
     t_f = _kelvin_to_f(t_k)
-    p_psia = p_pa / 6894.757293168361
+    p_psia = p_pa / PSI
     if salinity > 26:
         warnings.warn(
             f"mccain: salinity {salinity:g} wt % is above the 26 % validity limit",

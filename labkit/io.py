@@ -64,6 +64,8 @@ __all__ = [
     "require_channels",
     "write_netcdf",
     "write_csv",
+    "csv_text",
+    "neutralise_cell",
     "atomic_write_text",
     "SI_UNITS",
 ]
@@ -816,12 +818,16 @@ def neutralise_cell(value):
     return value
 
 
-def write_csv(frame, path, float_format="%.6g"):
-    """Write a DataFrame as CSV atomically, neutralising formula-like text cells."""
+def csv_text(frame, float_format="%.6g") -> str:
+    """A DataFrame as CSV text, with formula-like text cells neutralised."""
     safe = frame.copy()
     for col in safe.columns:
         if safe[col].dtype == object or str(safe[col].dtype) in ("str", "string"):
             safe[col] = safe[col].map(neutralise_cell)
     safe.columns = [neutralise_cell(str(c)) for c in safe.columns]
-    text = safe.to_csv(index=False, float_format=float_format, lineterminator="\n")
-    atomic_write_text(path, text)
+    return safe.to_csv(index=False, float_format=float_format, lineterminator="\n")
+
+
+def write_csv(frame, path, float_format="%.6g"):
+    """Write a DataFrame as CSV atomically, neutralising formula-like text cells."""
+    atomic_write_text(path, csv_text(frame, float_format))

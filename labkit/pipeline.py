@@ -135,13 +135,9 @@ def format_stage_table(stages) -> str:
 
 
 def _sha256(path) -> str:
-    import hashlib
+    from .storage import sha256_of
 
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+    return sha256_of(path)
 
 
 def load_processed(path):

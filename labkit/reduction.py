@@ -42,10 +42,7 @@ __all__ = [
     "STEPS",
 ]
 
-PSI = 6894.757293168361  # Pa
-DARCY = 9.869233e-13  # m^2
-MD_FT = 1e-3 * DARCY * 0.3048  # m^3
-HOUR = 3600.0
+from .constants import DARCY, HOUR, MD_FT, PSI
 
 #: Bits of the per-record ``qc_flags`` variable (CF flag_masks/flag_meanings).
 FLAGS = {

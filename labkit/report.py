@@ -16,9 +16,7 @@ from . import __version__
 
 __all__ = ["stress_figure", "difference_figure", "build_report", "LAB_UNITS", "downsample_minmax"]
 
-PSI = 6894.757293168361
-DARCY = 9.869233e-13
-MD_FT = 1e-3 * DARCY * 0.3048
+from .constants import DARCY, MD_FT, PSI
 
 #: quantity -> (stages column, factor SI -> lab, axis label)
 LAB_UNITS = {

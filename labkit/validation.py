@@ -23,9 +23,8 @@ import numpy as np
 
 __all__ = ["QUANTITIES", "Comparison", "compare", "stages_as_curve", "analytical_curve", "DEFAULT_TOLERANCE"]
 
-PSI = 6894.757293168361
-DARCY = 9.869233e-13
-MD_FT = 1e-3 * DARCY * 0.3048
+from .constants import DARCY, MD_FT, PSI
+
 DEFAULT_TOLERANCE = 0.10
 
 #: quantity -> (stages.csv column, factor lab unit -> SI, lab unit, log-interpolate)

@@ -59,3 +59,11 @@ def test_check_units_decorator_messages():
         f(1.0)
     with pytest.raises(UnitsError, match=r"argument 'length' must have dimension \[length\]; got s"):
         f(Q(np.array([1.0]), "s"))
+
+
+def test_plain_constants_agree_with_pint():
+    from labkit import constants
+
+    assert Q(1, "psi").to("Pa").magnitude == pytest.approx(constants.PSI, rel=1e-15)
+    assert Q(1, "darcy").to("m**2").magnitude == pytest.approx(constants.DARCY, rel=1e-9)
+    assert Q(1, "mD*ft").to("m**3").magnitude == pytest.approx(constants.MD_FT, rel=1e-9)

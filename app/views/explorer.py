@@ -3,27 +3,21 @@ import numpy as np
 import streamlit as st
 
 import support
+from labkit.constants import DARCY, MD_FT, PSI
 
-run = support.require_run()
-st.title(f"Run explorer: {run['name']}")
-
-try:
-    result, out_dir = support.run_result(run)
-except Exception as exc:  # noqa: BLE001
-    support.show_error(exc)
-    st.stop()
+run, result, out_dir = support.page_run("Run explorer")
 
 PANELS = [  # (title, [(variable, label, factor, offset)], flag bit marked on this panel)
-    ("net closure stress [psi]", [("closure_stress", "net stress", 1 / 6894.757293168361, 0.0),
-                                  ("pore_pressure", "back pressure (gauge)", 1 / 6894.757293168361, 0.0)], 8),
+    ("net closure stress [psi]", [("closure_stress", "net stress", 1 / PSI, 0.0),
+                                  ("pore_pressure", "back pressure (gauge)", 1 / PSI, 0.0)], 8),
     ("pack width [mm]", [("width_1", "sensor 1", 1e3, 0.0), ("width_2", "sensor 2", 1e3, 0.0),
                          ("pack_width", "mean", 1e3, 0.0)], 2),
     ("Δp [kPa]", [("differential_pressure", "Δp", 1e-3, 0.0)], 1),
     ("flow rate [ml/min]", [("flow_rate", "Q", 60e6, 0.0)], 0),
     ("temperature [°C]", [("temperature", "T", 1.0, -273.15)], 4),
-    ("permeability [D]", [("permeability", "labkit", 1 / 9.869233e-13, 0.0),
-                          ("permeability_lab", "lab", 1 / 9.869233e-13, 0.0)], 0),
-    ("conductivity [mD·ft]", [("conductivity", "k·w", 1 / (9.869233e-16 * 0.3048), 0.0)], 0),
+    ("permeability [D]", [("permeability", "labkit", 1 / DARCY, 0.0),
+                          ("permeability_lab", "lab", 1 / DARCY, 0.0)], 0),
+    ("conductivity [mD·ft]", [("conductivity", "k·w", 1 / MD_FT, 0.0)], 0),
 ]
 
 

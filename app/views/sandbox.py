@@ -3,6 +3,7 @@ import numpy as np
 import plotly.graph_objects as go
 import streamlit as st
 
+from labkit.constants import DARCY, MD_FT
 from labkit.models import li2015
 from labkit.units import Quantity as Q
 
@@ -10,24 +11,34 @@ st.title("Model sandbox: Li et al. (2015)")
 st.caption("Multi-layer pack, Hertz contact + Kozeny–Carman (thesis chapter 3, Eq. 17–27). "
            "Move the sliders; the curves are recomputed in one vectorised call.")
 
-FIGURES = {
-    "Conductivity vs closure stress, several proppant moduli (Fig. 21)": ("closure_stress", "proppant_modulus",
-                                                                         "conductivity"),
-    "Conductivity vs closure stress, several proppant sizes (Fig. 22)": ("closure_stress", "proppant_diameter",
-                                                                        "conductivity"),
-    "Permeability vs closure stress, several proppant sizes (Fig. 23)": ("closure_stress", "proppant_diameter",
-                                                                        "permeability"),
-    "Conductivity vs proppant diameter, several proppant moduli (Fig. 18)": ("proppant_diameter", "proppant_modulus",
-                                                                            "conductivity"),
-    "Conductivity vs proppant diameter, several formation moduli (Fig. 19)": ("proppant_diameter",
+FIGURES = {  # title -> (model, x axis, family of curves, what to draw)
+    "Mono-layer: aperture change vs proppant diameter, several E1 (Fig. 8)": ("monolayer", "proppant_diameter",
+                                                                               "proppant_modulus", "alpha"),
+    "Mono-layer: aperture change vs closure stress, several E1 (Fig. 9)": ("monolayer", "closure_stress",
+                                                                           "proppant_modulus", "alpha"),
+    "Mono-layer: α, β, h vs proppant modulus (Fig. 10)": ("monolayer", "proppant_modulus", None, "abh"),
+    "Mono-layer: α, β, h vs formation modulus (Fig. 11)": ("monolayer", "formation_modulus", None, "abh"),
+    "Two grains: approach and deformations vs E1 (Fig. 12)": ("sphere_sphere", "proppant_modulus", None, "grains"),
+    "Two grains: embedment vs E1 (Fig. 13)": ("sphere_sphere", "proppant_modulus", None, "grain_embedment"),
+    "Multi-layer: α, β, h vs proppant diameter (Fig. 15)": ("multilayer", "proppant_diameter", None, "abh"),
+    "Multi-layer: α, β, h vs closure stress (Fig. 16)": ("multilayer", "closure_stress", None, "abh"),
+    "Conductivity vs proppant diameter, several proppant moduli (Fig. 18)": ("multilayer", "proppant_diameter",
+                                                                            "proppant_modulus", "conductivity"),
+    "Conductivity vs proppant diameter, several formation moduli (Fig. 19)": ("multilayer", "proppant_diameter",
                                                                              "formation_modulus", "conductivity"),
-    "Permeability vs proppant diameter, several proppant moduli (Fig. 20)": ("proppant_diameter", "proppant_modulus",
-                                                                            "permeability"),
-    "α, β, h vs closure stress (Fig. 16)": ("closure_stress", None, "abh"),
-    "α, β, h vs proppant diameter (Fig. 15)": ("proppant_diameter", None, "abh"),
+    "Permeability vs proppant diameter, several proppant moduli (Fig. 20)": ("multilayer", "proppant_diameter",
+                                                                            "proppant_modulus", "permeability"),
+    "Conductivity vs closure stress, several proppant moduli (Fig. 21)": ("multilayer", "closure_stress",
+                                                                         "proppant_modulus", "conductivity"),
+    "Conductivity vs closure stress, several proppant sizes (Fig. 22)": ("multilayer", "closure_stress",
+                                                                        "proppant_diameter", "conductivity"),
+    "Permeability vs closure stress, several proppant sizes (Fig. 23)": ("multilayer", "closure_stress",
+                                                                        "proppant_diameter", "permeability"),
+    "Conductivity vs initial width, several proppant sizes (Fig. 24)": ("multilayer", "initial_width",
+                                                                       "proppant_diameter", "conductivity"),
 }
-choice = st.selectbox("Figure", list(FIGURES), key="sandbox_figure")
-x_name, family, what = FIGURES[choice]
+choice = st.selectbox("Figure", list(FIGURES), index=11, key="sandbox_figure")
+model, x_name, family, what = FIGURES[choice]
 
 with st.sidebar:
     st.header("Parameters")
@@ -50,34 +61,51 @@ FAMILIES = {
     "proppant_diameter": ("D1", "mm", [0.332, 0.475, 0.635, 1.004, 1.417]),  # 40/70 ... 12/18 medians
 }
 X = {"closure_stress": (np.linspace(0, stress_max, 201), "psi", "closure stress [psi]"),
-     "proppant_diameter": (np.linspace(0.1, 3.0, 146), "mm", "proppant diameter D1 [mm]")}
+     "proppant_diameter": (np.linspace(0.1, 3.0, 146), "mm", "proppant diameter D1 [mm]"),
+     "initial_width": (np.linspace(1.0, 20.0, 96), "mm", "initial width D [mm]"),
+     "proppant_modulus": (np.geomspace(500, 1e5, 121), "MPa", "proppant modulus E1 [MPa]"),
+     "formation_modulus": (np.geomspace(400, 1e5, 121), "MPa", "formation modulus E2 [MPa]")}
 xs, x_unit, x_label = X[x_name]
-
-base = dict(closure_stress=Q(stress, "psi"), proppant_diameter=Q(d1, "mm"), initial_width=Q(d, "mm"),
-            proppant_modulus=Q(e1, "MPa"), formation_modulus=Q(e2, "MPa"), proppant_poisson=nu1,
-            formation_poisson=nu2, formation_thickness=Q(d2, "mm"), distance_coefficient=k)
-base[x_name] = Q(xs, x_unit)
-if family:
-    sym, unit, values = FAMILIES[family]
-    base[family] = Q(np.array(values, dtype=float), unit)
-ds = li2015.sweep(**base)
-
 fig = go.Figure()
-if what == "abh":
-    for var, label in (("alpha", "α: half the aperture closure"), ("beta", "β: deformation"),
-                       ("embedment", "h: embedment")):
-        fig.add_trace(go.Scatter(x=xs, y=ds[var].values * 1e3, name=label, mode="lines"))
+closed = np.zeros(1, dtype=bool)
+
+if model == "sphere_sphere":
+    force = st.slider("contact force P [N]", 1.0, 200.0, 60.0, 1.0)
+    res = li2015.sphere_sphere(Q(force, "N"), Q(d1 / 2, "mm"), Q(xs, "MPa"), Q(e2, "MPa"), nu1, nu2)
+    series = ((("approach", "α′: approach of the centres"), ("beta_1", "β1: grain 1"), ("beta_2", "β2: grain 2"))
+              if what == "grains" else (("embedment", "h: embedment between the grains"),))
+    for key, label in series:
+        fig.add_trace(go.Scatter(x=xs, y=res[key].to("mm").magnitude * np.ones_like(xs), name=label, mode="lines"))
     fig.update_yaxes(title_text="[mm]")
 else:
-    factor, ylabel = ((1 / (9.869233e-16 * 0.3048), "conductivity [mD·ft]") if what == "conductivity"
-                      else (1 / 9.869233e-13, "permeability [D]"))
-    for j, v in enumerate(ds[family].values):
-        y = ds[what].isel({family: j}).values * factor
-        fig.add_trace(go.Scatter(x=xs, y=y, name=f"{sym} = {v:g} {unit}", mode="lines"))
-    fig.update_yaxes(title_text=ylabel)
+    base = dict(closure_stress=Q(stress, "psi"), proppant_diameter=Q(d1, "mm"), proppant_modulus=Q(e1, "MPa"),
+                formation_modulus=Q(e2, "MPa"), proppant_poisson=nu1, formation_poisson=nu2,
+                formation_thickness=Q(d2, "mm"), distance_coefficient=k)
+    if model == "multilayer":
+        base["initial_width"] = Q(d, "mm")
+    base[x_name] = Q(xs, x_unit)
+    if family:
+        sym, unit, values = FAMILIES[family]
+        base[family] = Q(np.array(values, dtype=float), unit)
+    ds = li2015.sweep(model, **base)
+    closed = ds["closed"].values
+    if what == "abh":
+        for var, label in (("alpha", "α: half the aperture closure"), ("beta", "β: deformation"),
+                           ("embedment", "h: embedment")):
+            fig.add_trace(go.Scatter(x=xs, y=ds[var].values * 1e3, name=label, mode="lines"))
+        fig.update_yaxes(title_text="[mm]")
+    else:
+        factor, ylabel = {"conductivity": (1 / MD_FT, "conductivity [mD·ft]"),
+                          "permeability": (1 / DARCY, "permeability [D]"),
+                          "alpha": (1e3, "α: change of the aperture [mm]")}[what]
+        for j, v in enumerate(ds[family].values):
+            y = ds[what].isel({family: j}).values * factor
+            fig.add_trace(go.Scatter(x=xs, y=y, name=f"{sym} = {v:g} {unit}", mode="lines"))
+        fig.update_yaxes(title_text=ylabel)
+if x_name in ("proppant_modulus", "formation_modulus"):
+    fig.update_xaxes(type="log")
 fig.update_layout(template="plotly_white", height=520, xaxis_title=x_label, margin=dict(l=60, r=20, t=30, b=50))
 st.plotly_chart(fig, width="stretch", key="sandbox_chart")
-closed = ds["closed"].values
 if closed.any():
     st.caption(f"{int(closed.sum())} of {closed.size} points are a closed pack (porosity or width reached 0): "
                "permeability and conductivity are 0 there.")

@@ -1,5 +1,4 @@
 """Validation: compare the run's stages with a model; figures like thesis Figs. 84-87; downloads."""
-import io
 import json
 from pathlib import Path
 
@@ -8,14 +7,7 @@ import streamlit as st
 
 import support
 
-run = support.require_run()
-st.title(f"Validation: {run['name']}")
-
-try:
-    result, out_dir = support.run_result(run)
-except Exception as exc:  # noqa: BLE001
-    support.show_error(exc)
-    st.stop()
+run, result, out_dir = support.page_run("Validation")
 
 from labkit.models import datasets  # noqa: E402
 from labkit.pipeline import model_parameters  # noqa: E402
@@ -112,17 +104,11 @@ st.subheader("Differences (measured − model; relative to the model)")
 st.dataframe(comparison.table, hide_index=True, width="stretch", key="val_table")
 
 st.subheader("Downloads")
-from labkit.io import neutralise_cell  # noqa: E402
+from labkit.io import csv_text  # noqa: E402
 
 
 def csv_bytes(frame):
-    safe = frame.copy()
-    for col in safe.columns:
-        if safe[col].dtype == object or str(safe[col].dtype) in ("str", "string"):
-            safe[col] = safe[col].map(neutralise_cell)
-    buf = io.StringIO()
-    safe.to_csv(buf, index=False, float_format="%.6g")
-    return buf.getvalue().encode()
+    return csv_text(frame).encode("utf-8")
 
 
 qc = result.qc

@@ -37,9 +37,7 @@ __all__ = ["FORMAT", "ModelDataError", "BUNDLED", "bundled_names", "load_bundled
            "curve_from_table", "write_model_curve"]
 
 FORMAT = "labkit-model-curve/1"
-PSI = 6894.757293168361
-DARCY = 9.869233e-13
-MD_FT = 1e-3 * DARCY * 0.3048
+from ..constants import DARCY, MD_FT, PSI
 
 _CSV_COLUMNS = {  # column -> (variable, factor to SI)
     "permeability_D": ("permeability", DARCY),
