@@ -427,7 +427,7 @@ def read_log(path, *, column_map=None, decimal: str | None = None, skip_bad_rows
     )
     if line_numbers.size == 0:
         raise IngestError("no readable data rows", file=label, line=data_start + 1)
-    ds, start_time = _to_dataset(arrays, line_numbers, columns, time_kind, label)
+    ds, start_time = _to_dataset(arrays, line_numbers, columns, time_kind, label, warn_list)
     times = ds["time"].values
     if times.size > 1 and np.any(np.diff(times) < 0):
         n_back = int(np.count_nonzero(np.diff(times) < 0))
@@ -658,7 +658,7 @@ def _hms_to_seconds(values, label, columns, line_numbers):
     raise IngestError("unreadable elapsed time", file=label, column=tcol.header, expected="h:mm:ss")
 
 
-def _to_dataset(arrays, line_numbers, columns, time_kind, label):
+def _to_dataset(arrays, line_numbers, columns, time_kind, label, warn_list):
     import pandas as pd
     import xarray as xr
 
@@ -682,9 +682,9 @@ def _to_dataset(arrays, line_numbers, columns, time_kind, label):
         t = (stamps - stamps.iloc[0]).dt.total_seconds().to_numpy()
     else:
         t = np.asarray(arrays[tcol.index], dtype=float) * ureg.Quantity(1.0, tcol.unit).to("s").magnitude
-    if np.isnan(t).any():
-        i = int(np.flatnonzero(np.isnan(t))[0])
-        raise IngestError("missing time value", file=label, line=int(line_numbers[i]), column=tcol.header,
+    if not np.isfinite(t).all():
+        i = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise IngestError("missing or infinite time value", file=label, line=int(line_numbers[i]), column=tcol.header,
                           expected="every record to have a time")
 
     data_vars = {
@@ -712,6 +712,12 @@ def _to_dataset(arrays, line_numbers, columns, time_kind, label):
         spec = channels[c.channel]
         si = SI_UNITS[spec["dimension"]]
         v = np.asarray(values, dtype=float)
+        infinite = np.isinf(v)
+        if infinite.any():  # "inf"/"-inf" in a lab log is a logger's overflow: a missing value
+            v = np.where(infinite, np.nan, v)
+            i = int(np.flatnonzero(infinite)[0])
+            warn_list.append(f"column {c.header!r}: {int(infinite.sum())} infinite value(s) read as missing "
+                             f"(first at line {int(line_numbers[i])})")
         if c.unit.dimensionality == ureg.degC.dimensionality and spec["dimension"] == "[temperature]":
             v = ureg.Quantity(v, c.unit).to("K").magnitude
         else:

@@ -174,9 +174,23 @@ def _step_viscosity(ds, cfg, ctx):
 
     method = ctx.get("viscosity_method") or cfg.get("fluid", "viscosity_method")
     salinity = ctx.get("salinity", cfg.get("fluid", "salinity_wt_percent"))
+    t_k, p_pa = ds["temperature"].values, ds["pore_pressure_abs"].values
+    if method == "auto":
+        # a few records outside every method's range (a sensor spike, a 350 degC glitch) must not
+        # sink the run: their viscosity, hence permeability, is missing and reported
+        from .fluids import MD_T_MAX, MD_T_MIN
+
+        with np.errstate(invalid="ignore"):
+            outside = np.isfinite(t_k) & ((t_k < MD_T_MIN) | (t_k > MD_T_MAX)) | (np.isfinite(p_pa) & (p_pa < 0))
+        if outside.any():
+            ctx["notes"].append(f"viscosity missing for {int(outside.sum())} record(s) with temperature outside "
+                                "0-350 degC or negative absolute pressure")
+            ctx.setdefault("warnings", []).append(("viscosity_range", int(outside.sum()), outside))
+            t_k = np.where(outside, np.nan, t_k)
+            p_pa = np.where(outside, np.nan, p_pa)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", FluidRangeWarning)
-        mu, used = viscosity_kernel(ds["temperature"].values, ds["pore_pressure_abs"].values, salinity, method)
+        mu, used = viscosity_kernel(t_k, p_pa, salinity, method)
     for w in caught:
         ctx["notes"].append(f"viscosity: {w.message}")
     ctx["viscosity_method_used"] = used
@@ -728,7 +742,12 @@ def reduce_run(ds, metadata, config, *, viscosity_method=None, salinity=None, ou
     stages, findings = summarise_stages(ds, segments, config, ctx)
     checks, qc_findings, flags = quality_checks(ds, segments, stages, config)
     findings = findings + qc_findings
-    if not any(s.kind == "hold" for s in segments):
+    stress_ok = np.isfinite(ds["closure_stress"].values)
+    if not stress_ok.any():
+        findings.insert(0, _finding("stages", "warning", None,
+                                    "no net closure stress in any record (closure or pore pressure missing): "
+                                    "no stage can be found"))
+    elif not any(s.kind == "hold" for s in segments):
         findings.insert(0, _finding("stages", "warning", None,
                                     "no hold found: the stress never stays level for "
                                     f"{config.si('stages', 'min_hold') / 60:g} min"))
