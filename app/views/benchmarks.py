@@ -41,8 +41,8 @@ for r in rows:
                              text=[r["method"]], textposition="top center", name=r["method"],
                              marker=dict(size=14)))
 fig.add_hline(y=0.05, line=dict(dash="dot", color="grey"), annotation_text="0.05 % (auto's tolerance)")
-fig.update_xaxes(type="log", title_text="seconds per 100,000 evaluations")
-fig.update_yaxes(type="log", title_text="max relative error vs reference [%]")
+fig.update_xaxes(type="log", title_text="seconds per 100,000 evaluations", exponentformat="power")
+fig.update_yaxes(type="log", title_text="max relative error vs reference [%]", exponentformat="power")
 fig.update_layout(template="plotly_white", height=480, showlegend=False)
 st.plotly_chart(fig, width="stretch", key="bench_chart")
 st.dataframe(rows, hide_index=True, width="stretch", key="bench_table")
