@@ -15,6 +15,14 @@ cell = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=32).map(la
                  st.text(alphabet="0123456789.,-eE:abc ", max_size=8), st.just(""))
 
 
+def reduce_rows(tmp_path, name, rows):
+    """Write HEADER + rows as a log, read it and reduce it with the default configuration."""
+    p = tmp_path / name
+    p.write_text(HEADER + rows, encoding="utf-8")
+    ds, meta = read_log(p)
+    return reduce_run(ds, meta, RunConfig.from_dict({}))
+
+
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(raw=st.binary(max_size=400))
 def test_random_bytes_give_ingest_errors_only(tmp_path, raw):
@@ -49,31 +57,22 @@ def test_mangled_tables_give_ingest_errors_or_a_result(tmp_path, rows, delim):
 
 @pytest.mark.parametrize("n", [1, 2, 5])
 def test_tiny_logs_reduce_without_crashing(tmp_path, n):
-    rows = "".join(f"{i * 10}\t2400\t400\t4.6\t4.6\t2.6\t0.2\t121\n" for i in range(n))
-    p = tmp_path / "tiny.tsv"
-    p.write_text(HEADER + rows, encoding="utf-8")
-    ds, meta = read_log(p)
-    result = reduce_run(ds, meta, RunConfig.from_dict({}))
+    result = reduce_rows(tmp_path, "tiny.tsv", "".join(f"{i * 10}\t2400\t400\t4.6\t4.6\t2.6\t0.2\t121\n"
+                                                       for i in range(n)))
     assert any(f["check"] == "stages" for f in result.qc["findings"])  # too short for a hold
     assert len(result.stages) == 0
 
 
 def test_all_nan_pore_pressure_is_a_finding(tmp_path):
-    rows = "".join(f"{i * 60}\t2400\tNaN\t4.6\t4.6\t2.6\t0.2\t121\n" for i in range(200))
-    p = tmp_path / "nopp.tsv"
-    p.write_text(HEADER + rows, encoding="utf-8")
-    ds, meta = read_log(p)
-    result = reduce_run(ds, meta, RunConfig.from_dict({}))
+    result = reduce_rows(tmp_path, "nopp.tsv", "".join(f"{i * 60}\t2400\tNaN\t4.6\t4.6\t2.6\t0.2\t121\n"
+                                                       for i in range(200)))
     assert len(result.stages) == 0
     assert "no net closure stress in any record" in result.qc["findings"][0]["message"]
 
 
 def test_zero_dp_everywhere_gives_missing_not_infinite(tmp_path):
-    rows = "".join(f"{i * 60}\t2400\t400\t4.6\t4.6\t2.6\t0\t121\n" for i in range(200))
-    p = tmp_path / "flat.tsv"
-    p.write_text(HEADER + rows, encoding="utf-8")
-    ds, meta = read_log(p)
-    result = reduce_run(ds, meta, RunConfig.from_dict({}))
+    result = reduce_rows(tmp_path, "flat.tsv", "".join(f"{i * 60}\t2400\t400\t4.6\t4.6\t2.6\t0\t121\n"
+                                                       for i in range(200)))
     assert len(result.stages) == 1
     assert np.isnan(result.stages["permeability_D"].iloc[0])
 
@@ -92,11 +91,8 @@ def test_infinite_values_are_missing_with_a_warning(tmp_path):
 
 
 def test_a_temperature_glitch_does_not_sink_the_run(tmp_path):
-    rows = "".join(f"{i * 60}\t2400\t400\t4.6\t4.6\t2.6\t0.2\t{351 if i == 50 else 121}\n" for i in range(200))
-    p = tmp_path / "glitch.tsv"
-    p.write_text(HEADER + rows, encoding="utf-8")
-    ds, meta = read_log(p)
-    result = reduce_run(ds, meta, RunConfig.from_dict({}))
+    result = reduce_rows(tmp_path, "glitch.tsv", "".join(
+        f"{i * 60}\t2400\t400\t4.6\t4.6\t2.6\t0.2\t{351 if i == 50 else 121}\n" for i in range(200)))
     k = result.records["permeability"].values
     assert np.isnan(k[50]) and np.isfinite(k[49]) and np.isfinite(k[51])
     assert any("viscosity missing for 1 record" in f["message"] for f in result.qc["findings"])
