@@ -26,7 +26,8 @@ def _build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "process",
         help="reduce one log: records.nc, stages.csv, qc.json; prints the stage table",
-        description="Read a lab log (comma/semicolon/tab delimited, decimal point or comma, optional .gz), "
+        description="Read a lab log (comma/semicolon/tab delimited, decimal point or comma, optional .gz, or an "
+                    ".xlsx workbook), "
                     "compute net stress, pack width, brine viscosity, Darcy permeability and conductivity per "
                     "record, detect the stress holds, summarise each hold and check the run against "
                     "API RP 19D. Writes records.nc (netCDF4, every channel and derived quantity with units), "
@@ -45,6 +46,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--column-map", metavar="MAP.json",
                    help="explicit header -> channel map (schema: schemas/column_map.schema.json)")
     p.add_argument("--decimal", choices=(".", ","), help="decimal mark (default: detected)")
+    p.add_argument("--sheet", metavar="NAME", help="for an .xlsx workbook: the sheet to read (default: the first)")
     p.add_argument("--compress", action="store_true",
                    help="zlib-compress records.nc (about half the size, ~0.2 s slower on a 90,000-record log)")
     p.add_argument("--quiet", action="store_true", help="do not print the stage table")
@@ -163,7 +165,7 @@ def _cmd_process(args) -> int:
             result, out = process_file(
                 args.log, config=config, out_dir=args.out, viscosity_method=args.viscosity,
                 salinity=args.salinity, skip_bad_rows=args.skip_bad_rows, column_map=args.column_map,
-                decimal=args.decimal, compress=args.compress,
+                decimal=args.decimal, compress=args.compress, sheet=args.sheet,
             )
     except (IngestError, ConfigError, FluidRangeError) as exc:
         return _fail(str(exc))

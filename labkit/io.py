@@ -277,7 +277,7 @@ def _open_bytes(path: Path) -> bytes:
 
 
 def read_log(path, *, column_map=None, decimal: str | None = None, skip_bad_rows: bool = False,
-             name: str | None = None, data: bytes | None = None):
+             name: str | None = None, data: bytes | None = None, sheet: str | None = None):
     """Read a lab export (text, optionally gzip-compressed).
 
     Parameters
@@ -293,6 +293,9 @@ def read_log(path, *, column_map=None, decimal: str | None = None, skip_bad_rows
         instead of raising.
     data : bytes, optional
         The raw bytes (an upload), instead of reading ``path``.
+    sheet : str, optional
+        For an ``.xlsx`` workbook: the sheet to read (default: the first).  Its rows
+        are read as they are; line numbers in messages are the sheet's row numbers.
 
     Returns
     -------
@@ -309,17 +312,16 @@ def read_log(path, *, column_map=None, decimal: str | None = None, skip_bad_rows
             raw = gzip.decompress(raw)
         except (OSError, EOFError) as exc:
             raise IngestError(f"damaged gzip file: {exc}", file=label) from None
+    workbook_sheet = None
     if raw[:4] == b"PK\x03\x04":
-        raise IngestError(
-            "this looks like an Excel/zip file; labkit reads text exports",
-            file=label,
-            expected="a CSV/TSV/semicolon text export (File > Save as > CSV in the spreadsheet)",
-        )
+        raw, workbook_sheet = _xlsx_to_text(raw, label, sheet)
     if b"\x00" in raw[:4096] and not raw[:2] in (b"\xff\xfe", b"\xfe\xff"):
         raise IngestError("binary data, not a text log", file=label, expected="a delimited text export")
     if not raw.strip():
         raise IngestError("the file is empty", file=label, expected="a header line and data rows")
     text, encoding = _decode(raw, label)
+    if workbook_sheet is not None:
+        encoding = f"xlsx (sheet {workbook_sheet!r})"
 
     # header and preamble ------------------------------------------------
     lines_iter = text.splitlines()
@@ -474,6 +476,55 @@ def read_log(path, *, column_map=None, decimal: str | None = None, skip_bad_rows
         source_decimal=decimal,
     )
     return ds, metadata
+
+
+def _excel_cell(v) -> str:
+    import datetime as _dt
+
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return str(int(v))
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, _dt.datetime):
+        return v.isoformat()
+    if isinstance(v, _dt.time):  # an elapsed time under 24 h formatted as a clock time
+        return f"{v.hour}:{v.minute:02d}:{v.second + v.microsecond / 1e6:02.6g}".replace(":0.", ":00.")
+    if isinstance(v, _dt.timedelta):  # [h]:mm:ss durations
+        total = v.total_seconds()
+        h, rem = divmod(total, 3600)
+        m, sec = divmod(rem, 60)
+        return f"{int(h)}:{int(m):02d}:{sec:02.6g}" if sec != int(sec) else f"{int(h)}:{int(m):02d}:{int(sec):02d}"
+    return str(v).replace("\t", " ").replace("\r", " ").replace("\n", " ")
+
+
+def _xlsx_to_text(raw: bytes, label, sheet=None):
+    """An .xlsx workbook's sheet as tab-delimited text, one line per sheet row (row numbers kept)."""
+    try:
+        import openpyxl
+    except ImportError:
+        raise IngestError("reading .xlsx needs the openpyxl package", file=label,
+                          expected="pip install openpyxl, or a CSV/TSV export") from None
+    try:
+        wb = openpyxl.load_workbook(_io.BytesIO(raw), read_only=True, data_only=True)
+    except Exception as exc:  # zipfile/openpyxl raise many kinds
+        raise IngestError(f"not a readable .xlsx workbook ({type(exc).__name__})", file=label,
+                          expected="an Excel .xlsx file or a delimited text export") from None
+    try:
+        if sheet is None:
+            ws = wb.worksheets[0]
+        elif sheet in wb.sheetnames:
+            ws = wb[sheet]
+        else:
+            raise IngestError(f"no sheet {sheet!r}", file=label, expected=f"one of {', '.join(wb.sheetnames)}")
+        lines = ["\t".join(_excel_cell(v) for v in row) for row in ws.iter_rows(values_only=True)]
+        title = ws.title
+    finally:
+        wb.close()
+    while lines and not lines[-1].strip():
+        lines.pop()
+    return "\n".join(line if line.strip() else "" for line in lines).encode("utf-8"), title
 
 
 class IngestWarning(UserWarning):

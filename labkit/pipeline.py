@@ -55,7 +55,7 @@ def _clean(obj):
 
 def process_file(log_path, *, config=None, out_dir=None, viscosity_method=None, salinity=None,
                  skip_bad_rows=False, column_map=None, decimal=None, write=True, data=None, name=None,
-                 compress=False):
+                 compress=False, sheet=None):
     """Read and reduce one log; write the three output files unless ``write`` is False.
 
     Returns ``(result, out_dir)`` with a :class:`labkit.reduction.ReductionResult`.
@@ -70,7 +70,7 @@ def process_file(log_path, *, config=None, out_dir=None, viscosity_method=None, 
     if salinity is not None:
         config = config.override("fluid", "salinity_wt_percent", float(salinity))
     ds, meta = read_log(log_path, column_map=column_map, decimal=decimal, skip_bad_rows=skip_bad_rows,
-                        data=data, name=name)
+                        data=data, name=name, sheet=sheet)
     result = reduce_run(ds, meta, config)
     result.metadata.update(labkit_version=__version__, config=config.to_dict(), config_hash=config.hash(),
                            config_source=config.source)

@@ -237,10 +237,6 @@ def test_error_duplicate_channel(write):
                  "two columns map to channel 'temperature'", line=1)
 
 
-def test_error_xlsx(write):
-    expect_error(write("book.xlsx", "", raw=b"PK\x03\x04rest-of-zip"), "Excel/zip")
-
-
 def test_error_binary(write):
     expect_error(write("blob.bin", "", raw=b"\x00\x01\x02garbage" * 20), "binary data")
 
@@ -260,3 +256,39 @@ def test_raw_file_is_never_modified(sample_dir):
     before = path.read_bytes()
     read_log(path)
     assert path.read_bytes() == before
+
+
+def test_xlsx_workbook(tmp_path, sample_dir):
+    import datetime
+
+    import openpyxl
+
+    wb = openpyxl.Workbook()
+    ws = wb.active
+    ws.title = "Log"
+    ws.append(["Elapsed Time [hh:mm:ss]", "Pc [bar]", "Pp [bar]", "T [°C]", "Note"])
+    ws.append([datetime.time(0, 0, 0), 50.8, 29.4, 21.4, "start"])
+    ws.append([datetime.time(0, 0, 11), 50.8, 29.2, 21.5, None])
+    ws.append([datetime.timedelta(hours=30, seconds=5), 50.9, 29.2, 21.4, "tab\there"])
+    other = wb.create_sheet("Other")
+    other.append(["time [s]", "T [°C]"])
+    other.append([0, 20.0])
+    path = tmp_path / "log.xlsx"
+    wb.save(path)
+    ds, meta = read_log(path)
+    assert meta["encoding"] == "xlsx (sheet 'Log')" and meta["row_count"] == 3
+    np.testing.assert_allclose(ds["time"].values, [0, 11, 30 * 3600 + 5])
+    assert ds["closure_pressure"].values[1] == pytest.approx(50.8e5)
+    assert list(ds["source_line"].values) == [2, 3, 4]  # the sheet's row numbers
+    ds2, _ = read_log(path, sheet="Other")
+    assert ds2["temperature"].values[0] == pytest.approx(293.15)
+    with pytest.raises(IngestError, match="no sheet 'Nope'.*Log, Other"):
+        read_log(path, sheet="Nope")
+    ws.append(["0:00:31", 50.8, "oops", 21.4, None])
+    wb.save(path)
+    with pytest.raises(IngestError, match="line 5, column 'Pp \\[bar\\]': not a number"):
+        read_log(path)
+
+
+def test_damaged_xlsx(write):
+    expect_error(write("book.xlsx", "", raw=b"PK\x03\x04rest-of-zip"), "not a readable .xlsx workbook")
