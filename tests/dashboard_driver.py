@@ -69,7 +69,7 @@ def streamlit_server(data_dir, timeout=60.0):
 
 
 @contextmanager
-def chromium(width=1400, height=1800):
+def chromium(width=1400, height=1800, download_dir=None):
     """Headless Chromium through selenium, with the flags this sandbox needs."""
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
@@ -81,6 +81,9 @@ def chromium(width=1400, height=1800):
                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
                 "--disable-dev-shm-usage", f"--user-data-dir={profile}", f"--window-size={width},{height}"):
         opts.add_argument(arg)
+    if download_dir:
+        opts.add_experimental_option("prefs", {"download.default_directory": str(download_dir),
+                                               "download.prompt_for_download": False})
     driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
     try:
         yield driver

@@ -121,3 +121,4 @@ def test_catalog_page_lists_dashboard_uploads(app):
     next(b for b in app.button if b.label == "Open in the explorer").click().run()
     assert not app.exception
     assert app.title[0].value == "Run explorer: synthetic_run.tsv.gz"
+

@@ -17,7 +17,9 @@ def test_upload_full_sample_log_shows_stage_table_and_plot(tmp_path):
         "chromium-driver (.ci/run does), or set LABKIT_SKIP_BROWSER=1 to skip on purpose")
     from selenium.webdriver.common.by import By
 
-    with dd.streamlit_server(tmp_path / "data") as url, dd.chromium() as driver:
+    downloads = tmp_path / "downloads"
+    downloads.mkdir()
+    with dd.streamlit_server(tmp_path / "data") as url, dd.chromium(download_dir=downloads) as driver:
         timings = dd.upload_and_open_explorer(driver, url, dd.ROOT / "sample_data" / "synthetic_run.tsv.gz")
         page = driver.find_element(By.TAG_NAME, "body").text
         assert "Run explorer: synthetic_run.tsv.gz" in page
@@ -26,6 +28,19 @@ def test_upload_full_sample_log_shows_stage_table_and_plot(tmp_path):
         traces = driver.find_elements(By.CSS_SELECTOR, ".js-plotly-plot .scatterlayer .trace")
         assert len(traces) >= 7
         assert "Traceback" not in page
+        # validation against the bundled DEM results, then the report built on download
+        from selenium.webdriver.support import expected_conditions as EC
+        from selenium.webdriver.support.ui import WebDriverWait
+
+        wait = WebDriverWait(driver, 60)
+        wait.until(EC.element_to_be_clickable((By.XPATH, "//a[contains(., 'Validation')]"))).click()
+        wait.until(EC.element_to_be_clickable((By.XPATH, "//label[contains(., 'thesis-dem')]"))).click()
+        wait.until(EC.presence_of_element_located((By.XPATH, "//*[contains(text(), 'PASS against thesis-dem')]")))
+        wait.until(EC.element_to_be_clickable((By.XPATH, "//button[contains(., 'report.html')]"))).click()
+        report = downloads / "report.html"
+        wait.until(lambda _: report.exists() and report.stat().st_size > 1_000_000)
+        html = report.read_text(encoding="utf-8")
+        assert "Validation of synthetic_run.tsv.gz against thesis-dem" in html and "PASS" in html
     # the upload was stored once, read-only, under its hash inside the data folder
     stored = list((tmp_path / "data" / "raw").rglob("synthetic_run.tsv.gz"))
     assert len(stored) == 1 and stored[0].stat().st_mode & 0o222 == 0

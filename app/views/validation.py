@@ -112,12 +112,22 @@ def csv_bytes(frame):
 
 
 qc = result.qc
-html_text = build_report(stages, run=run_info, qc=qc, comparison=comparison, curves=curves,
-                         inputs=[("raw log", run["sha256"]), *model_inputs])
+inputs = [("raw log", run["sha256"]), *model_inputs]
+
+
+def report_bytes():
+    """Built only when the button is pressed (deferred download data): the report inlines plotly.js."""
+    return build_report(stages, run=run_info, qc=qc, comparison=comparison, curves=curves,
+                        inputs=inputs).encode("utf-8")
+
+
 d = st.columns(4)
-d[0].download_button("report.html", html_text.encode("utf-8"), file_name="report.html", mime="text/html")
-d[1].download_button("stages.csv", csv_bytes(stages), file_name="stages.csv", mime="text/csv")
-d[2].download_button("validation.csv", csv_bytes(comparison.table), file_name="validation.csv", mime="text/csv")
+d[0].download_button("report.html", report_bytes, file_name="report.html", mime="text/html", key="dl_report")
+d[1].download_button("stages.csv", lambda: csv_bytes(stages), file_name="stages.csv", mime="text/csv",
+                     key="dl_stages")
+d[2].download_button("validation.csv", lambda: csv_bytes(comparison.table), file_name="validation.csv",
+                     mime="text/csv", key="dl_validation")
 nc = Path(out_dir) / "records.nc"
 if nc.exists():
-    d[3].download_button("records.nc", nc.read_bytes(), file_name="records.nc", mime="application/x-netcdf")
+    d[3].download_button("records.nc", nc.read_bytes, file_name="records.nc", mime="application/x-netcdf",
+                         key="dl_records")
