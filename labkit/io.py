@@ -831,29 +831,64 @@ def atomic_write_text(path, text: str):
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def _nc_attr(value):
+    if isinstance(value, (dict, list, tuple)) or value is None:
+        return json.dumps(value, default=str)
+    if isinstance(value, (bool, np.bool_)):
+        return int(value)
+    return value
+
+
+def _write_flat_netcdf(ds, tmp, compress):
+    """netCDF4 directly for a Dataset of numeric/text variables (no xarray writer, no dask probing).
+
+    HDF5 is not thread-safe: the write holds xarray's own HDF5 lock, so it never overlaps
+    with another thread's netCDF read or write (a Dask worker runs several tasks at once).
+    """
+    import netCDF4
+    from xarray.backends.locks import HDF5_LOCK
+
+    with HDF5_LOCK, netCDF4.Dataset(tmp, "w", format="NETCDF4") as nc:
+        for dim, size in ds.sizes.items():
+            nc.createDimension(dim, size)
+        for name, var in ds.variables.items():
+            values = var.values
+            kind = values.dtype.kind
+            if kind in "fiu":
+                v = nc.createVariable(name, values.dtype, var.dims, zlib=compress, complevel=1, shuffle=compress)
+            else:
+                v = nc.createVariable(name, str, var.dims)
+                values = values.astype(str).astype(object)
+            v.setncatts({k: _nc_attr(val) for k, val in var.attrs.items()})
+            v[:] = values
+        nc.setncatts({k: _nc_attr(val) for k, val in ds.attrs.items()})
+
+
 def write_netcdf(ds, path, compress: bool = False):
     """Write a Dataset as netCDF4 atomically (temporary file, then rename).
 
     ``compress`` zlib-compresses numeric variables (level 1, shuffled): the sample
-    run's records.nc shrinks from 14.8 to 6.7 MB for ~0.2 s more.
+    run's records.nc shrinks from 14.8 to 6.7 MB for ~0.2 s more.  Datasets of
+    numeric and text variables are written with netCDF4 directly; others (e.g.
+    booleans) through xarray.  Either way xarray reads them back the same.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     try:
-        clean = ds.copy()
-        encoding = {}
-        if compress:
-            for name, var in clean.variables.items():
-                if var.dtype.kind in "fiu" and var.ndim >= 1:
-                    encoding[name] = {"zlib": True, "complevel": 1, "shuffle": True}
-        for key, value in list(clean.attrs.items()):
-            if isinstance(value, (dict, list, tuple)) or value is None:
-                clean.attrs[key] = json.dumps(value, default=str)
-            elif isinstance(value, bool):
-                clean.attrs[key] = int(value)
-        clean.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=encoding)
+        flat = all(v.dtype.kind in "fiuUSO" for v in ds.variables.values())
+        if flat:
+            _write_flat_netcdf(ds, tmp, compress)
+        else:
+            clean = ds.copy()
+            encoding = {}
+            if compress:
+                for name, var in clean.variables.items():
+                    if var.dtype.kind in "fiu" and var.ndim >= 1:
+                        encoding[name] = {"zlib": True, "complevel": 1, "shuffle": True}
+            clean.attrs = {k: _nc_attr(v) for k, v in clean.attrs.items()}
+            clean.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=encoding)
         os.chmod(tmp, _umask_mode())
         os.replace(tmp, path)
     except BaseException:

@@ -292,3 +292,26 @@ def test_xlsx_workbook(tmp_path, sample_dir):
 
 def test_damaged_xlsx(write):
     expect_error(write("book.xlsx", "", raw=b"PK\x03\x04rest-of-zip"), "not a readable .xlsx workbook")
+
+
+@pytest.mark.parametrize("compress", [False, True])
+def test_netcdf_writer_round_trip(tmp_path, compress):
+    import xarray as xr
+
+    from labkit.io import write_netcdf
+
+    ds = xr.Dataset(
+        {"p": ("time", np.array([1.5, np.nan, 3.0]), {"units": "Pa", "meta": {"a": 1}}),
+         "line": ("time", np.array([2, 3, 4], dtype=np.int64)),
+         "flags": ("time", np.array([0, 1, 8], dtype=np.int32), {"flag_masks": np.array([1, 8], dtype=np.int32)}),
+         "note": ("time", np.array(["ok", "", "Δp high"], dtype=object))},
+        coords={"time": ("time", np.array([0.0, 10.0, 20.0]), {"units": "s"})},
+        attrs={"source": "x", "steps": ["a", "b"], "synthetic": True})
+    out = tmp_path / "r.nc"
+    write_netcdf(ds, out, compress=compress)
+    with xr.open_dataset(out) as back:
+        np.testing.assert_array_equal(back["p"].values, ds["p"].values)
+        assert back["line"].dtype == np.int64 and list(back["flags"].attrs["flag_masks"]) == [1, 8]
+        assert list(back["note"].values) == ["ok", "", "Δp high"]
+        assert back["p"].attrs["units"] == "Pa" and json.loads(back["p"].attrs["meta"]) == {"a": 1}
+        assert json.loads(back.attrs["steps"]) == ["a", "b"] and back.attrs["synthetic"] == 1
