@@ -323,6 +323,11 @@ class Catalog:
                         f"INSERT INTO stages (run_id, {', '.join(_STAGE_COLUMNS)}, row_json) VALUES "
                         f"(?, {', '.join('?' * len(_STAGE_COLUMNS))}, ?)",
                         (run_id, *[s.get(c) for c in _STAGE_COLUMNS], json.dumps(s, default=str)))
+                temps = [st["temperature_C"] for st in outcome["stages"]
+                         if st.get("kind") == "test" and st.get("temperature_C") is not None]
+                if temps:  # the run's test temperature, unless the user gave one
+                    db.execute("INSERT OR IGNORE INTO run_meta (run_id, key, value) VALUES (?, 'temperature', ?)",
+                               (run_id, f"{sorted(temps)[len(temps) // 2]:.1f} degC"))
                 db.execute(
                     "UPDATE runs SET status = 'processed', error = NULL, derived_key = ?, derived_dir = ?, "
                     "processing_version = ?, labkit_version = ?, processed_at = ?, row_count = ?, "

@@ -98,6 +98,7 @@ def test_reprocess_is_incremental(data, tmp_path, monkeypatch):
     with Catalog(data) as cat:
         first = cat.run(1)
         assert first["status"] == "processed" and len(first["stages"]) == 2
+        assert first["meta"]["temperature"] == "121.1 degC"  # from the processed test stages
         assert first["derived_key"] == catalog.derived_key(first["raw_sha256"], first["config_hash"])
         out = data / first["derived_dir"]
         assert {p.name for p in out.iterdir()} >= {"records.nc", "stages.csv", "qc.json", "run.json"}
