@@ -11,8 +11,8 @@ import importlib
 __version__ = "0.1.0"
 
 _SUBMODULES = {
-    "units", "io", "fluids", "config", "reduction", "models", "validation",
-    "report", "catalog", "datasets", "cli",
+    "units", "constants", "io", "fluids", "config", "reduction", "pipeline", "models", "validation",
+    "report", "storage", "catalog", "bench", "cli",
 }
 
 

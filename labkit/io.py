@@ -61,7 +61,6 @@ __all__ = [
     "load_column_map",
     "parse_header_cell",
     "normalise_name",
-    "require_channels",
     "write_netcdf",
     "write_csv",
     "csv_text",
@@ -233,6 +232,8 @@ def _sniff_decimal(rows: list[list[str]], delim: str) -> str:
     return "," if comma > point else "."
 
 
+#: time-column "units" that name a format rather than a unit
+_TIME_FORMATS = ("hh:mm:ss", "h:mm:ss", "hh:mm:ss.s", "hhh:mm:ss", "iso", "iso8601", "iso-8601", "datetime", "date")
 _HMS = re.compile(r"^\s*(\d+):(\d{1,2}):(\d{1,2}(?:[.,]\d*)?)\s*$")
 
 
@@ -356,7 +357,7 @@ def read_log(path, *, column_map=None, decimal: str | None = None, skip_bad_rows
                 from .units import parse_unit
 
                 for f in first:
-                    if f.strip():
+                    if f.strip() and f.strip().strip("[]()").lower().replace(" ", "") not in _TIME_FORMATS:
                         parse_unit(f.strip().strip("[]()"))
                 unit_row = [f.strip().strip("[]()") for f in first]
                 data_start = lines_iter.index(sample[0], header_idx + 1) + 1
@@ -392,7 +393,7 @@ def read_log(path, *, column_map=None, decimal: str | None = None, skip_bad_rows
             continue
         spec = channels[col.channel] if col.channel in channels else None
         if col.channel == "time" and (time_kind != "number" or (col.unit_text and col.unit_text.lower().replace(
-                " ", "") in ("hh:mm:ss", "h:mm:ss", "hh:mm:ss.s", "iso", "iso8601", "datetime", "date"))):
+                " ", "") in _TIME_FORMATS)):
             col.unit = None
             continue
         if col.unit_text is None:
@@ -784,23 +785,6 @@ def _to_dataset(arrays, line_numbers, columns, time_kind, label, warn_list):
         data_vars[c.channel] = ("time", v, attrs)
     ds = xr.Dataset(data_vars, coords={"time": ("time", t, {"units": "s", "long_name": "elapsed time"})})
     return ds, start_time
-
-
-def require_channels(ds, groups, source):
-    """Raise an :class:`IngestError` naming missing channels and listing the found ones.
-
-    ``groups`` is a list of alternatives, e.g. ``[("flow_rate",), ("width_1", "lvdt_1", "width")]``:
-    each group needs at least one of its channels.
-    """
-    missing = [" or ".join(g) for g in groups if not any(ch in ds for ch in g)]
-    if missing:
-        found = sorted(k for k in ds.data_vars if k != "source_line")
-        raise IngestError(
-            "missing channel(s): " + "; ".join(missing),
-            file=source,
-            expected=f"columns for them (found: {', '.join(found) or 'none'}); "
-                     "rename the headers or pass --column-map",
-        )
 
 
 # ------------------------------------------------------------------ writers

@@ -229,10 +229,6 @@ STEPS = {
 _PROVIDER = {out: name for name, (_, outs, _) in STEPS.items() for out in outs}
 
 
-class MissingChannels(ValueError):
-    pass
-
-
 def _plan(ds_vars: set, targets, plan: list, missing: list, trail=()):
     for target in targets:
         if isinstance(target, tuple):  # any of the alternatives

@@ -100,6 +100,7 @@ def parse_unit(text: str) -> tuple[pint.Unit, bool | None]:
             absolute, s = False, _CANON_PRESSURE[m.group(1).lower()]
     for old, new in _REPLACEMENTS:
         s = s.replace(old, new)
+    s = re.sub(r"(?<=[A-Za-z])(\d+)", r"**\1", s)  # UDUNITS-style powers: cm3/min, m2
     if s.lower() in ("-", "", "1", "dimensionless", "%"):
         return (ureg.percent if s == "%" else ureg.dimensionless), absolute
     try:

@@ -32,6 +32,13 @@ def test_import_labkit_is_light():
     assert imported_after("import labkit") == set()
 
 
+def test_every_lazy_submodule_imports():
+    import labkit
+
+    for name in sorted(labkit._SUBMODULES):
+        assert getattr(labkit, name).__name__ == f"labkit.{name}"
+
+
 def test_help_imports_no_heavy_package():
     code = ("from labkit.cli import main\n"
             "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"

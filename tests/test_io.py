@@ -315,3 +315,24 @@ def test_netcdf_writer_round_trip(tmp_path, compress):
         assert list(back["note"].values) == ["ok", "", "Δp high"]
         assert back["p"].attrs["units"] == "Pa" and json.loads(back["p"].attrs["meta"]) == {"a": 1}
         assert json.loads(back.attrs["steps"]) == ["a", "b"] and back.attrs["synthetic"] == 1
+
+
+def test_other_lab_layout_gives_the_same_numbers(sample_dir):
+    """Table 7 re-exported by sample_data/make_other_layout.py: semicolons, decimal commas, Latin-1,
+    German headers and a units row (psi, psia, in, cm3/min, kPa, °F) through a column map."""
+    from labkit.config import load_config
+    from labkit.pipeline import process_file
+
+    cfg = load_config(sample_dir / "table7_run.toml")
+    other, _ = process_file(sample_dir / "table7_other_layout.csv", config=cfg, write=False,
+                            column_map=sample_dir / "column_map_other_layout.json")
+    assert other.metadata["encoding"] == "latin-1" and other.metadata["decimal"] == ","
+    assert other.metadata["units_row"] is True
+    ref, _ = process_file(sample_dir / "table7_lab_export.txt", config=cfg, write=False)
+    # the other layout prints 10 significant digits; the width (reading - offset, 31.8 - 27.1 mm) amplifies
+    # that rounding ~7x, so agreement to 1e-8 is what exact conversions can give
+    np.testing.assert_allclose(other.records["permeability"].values, ref.records["permeability"].values,
+                               rtol=1e-8)
+    np.testing.assert_allclose(other.records["closure_stress"].values, ref.records["closure_stress"].values,
+                               rtol=1e-9)
+    assert other.records["pore_pressure"].attrs["pressure_reference"] == "absolute"

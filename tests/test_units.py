@@ -36,6 +36,7 @@ def test_table8_conductivity_by_hand():
         ("kPa(a)", "kPa", True), ("MPa abs", "MPa", True), ("°C", "degC", None), ("°F", "degF", None),
         ("cm²", "cm**2", None), ("ml/min", "ml/min", None), ("cm^3/min", "cm**3/min", None),
         ("mbar", "mbar", None), ("µm", "um", None), ("mD·ft", "mD*ft", None), ("D", "darcy", None),
+        ("cm3/min", "cm**3/min", None), ("m2", "m**2", None), ("kg/m3", "kg/m**3", None),
     ],
 )
 def test_parse_unit(text, unit, absolute):
