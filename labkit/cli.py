@@ -60,7 +60,8 @@ def _build_parser() -> argparse.ArgumentParser:
                     "model in percent. Model stresses that do not match are interpolated (log-linear for "
                     "permeability and conductivity); stresses outside the model's range are left out and "
                     "listed, never extrapolated. Writes validation.csv and a self-contained offline "
-                    "report.html. Exit status 0 whether or not the run passes; the verdict is printed.",
+                    "report.html. Exit status 0 whether or not the run passes (3 on FAIL with --strict); "
+                    "the verdict is printed.",
     )
     v.add_argument("run", metavar="RUN_DIR_OR_STAGES_CSV")
     v.add_argument("--against", required=True, metavar="MODEL",
@@ -74,6 +75,8 @@ def _build_parser() -> argparse.ArgumentParser:
     v.add_argument("--out", metavar="DIR", help="output folder (default: the run folder)")
     v.add_argument("--tolerance", type=float, default=10.0, metavar="PERCENT",
                    help="pass/fail tolerance on |relative difference| (default 10)")
+    v.add_argument("--strict", action="store_true",
+                   help="exit with status 3 when the verdict is FAIL (for scripts and batch checks)")
 
     r = sub.add_parser("report", help="the HTML report of a processed run (no model comparison)",
                        description="Write report.html for a processed run: stage figures against stress with "
@@ -209,7 +212,7 @@ def _cmd_validate(args) -> int:
         print(f"  left out: {e['quantity']} at {e['closure_stress_psi']:.0f} psi ({e['reason']})")
     print(f"verdict: {'PASS' if comparison.passed else 'FAIL'}")
     print(f"wrote {out / 'validation.csv'}, {out / 'report.html'}")
-    return 0
+    return 3 if args.strict and not comparison.passed else 0
 
 
 def _cmd_report(args) -> int:

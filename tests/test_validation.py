@@ -202,6 +202,8 @@ def test_cli_validate_analytical_with_model_config(processed, tmp_path):
                    "--out", tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "verdict: FAIL" in proc.stdout  # the thesis' "big deviation" of the analytical model
+    strict = run_cli("validate", processed, "--against", "analytical", "--strict", "--out", tmp_path)
+    assert strict.returncode == 3 and "verdict: FAIL" in strict.stdout
     bad = tmp_path / "bad.toml"
     bad.write_text("[model]\nproppant_modulus = 'soft'\n")
     proc = run_cli("validate", processed, "--against", "analytical", "--model-config", bad, "--out", tmp_path)
