@@ -267,3 +267,12 @@ def test_config_errors_name_the_field(write):
         load_config(write("bad3.toml", "[cell\n"))
     with pytest.raises(ConfigError, match="colour"):
         load_config(write("bad4.toml", "[cell]\ncolour = 'red'\n"))
+
+
+def test_example_config_lists_exactly_the_defaults():
+    from pathlib import Path
+
+    example = Path(__file__).resolve().parents[1] / "schemas" / "run_config.example.toml"
+    cfg = load_config(example)
+    assert cfg.to_dict() == RunConfig.from_dict({}).to_dict()
+    assert cfg.si("cell", "flow_width") == pytest.approx(0.0381)
