@@ -224,12 +224,11 @@ def model_parameters(stages, run=None, model_config=None) -> dict:
 def _against(against, stages, run, model_config):
     """Resolve ``--against``: (name, curve Dataset, extra input hashes)."""
     from .models import datasets
-    from .validation import analytical_curve
+    from .validation import analytical_curve, analytical_stress_grid
 
     if against == "analytical":
         params = model_parameters(stages, run, model_config)
-        stress = np.unique(np.concatenate([[0.0], np.linspace(0, max(12000.0, stages["closure_stress_psi"].max()), 61),
-                                           stages["closure_stress_psi"].to_numpy(dtype=float)]))
+        stress = analytical_stress_grid(stages)
         return "analytical (Li et al. 2015)", analytical_curve(stress, params), []
     if against.startswith("tds:") or against in datasets.BUNDLED:
         if against not in datasets.BUNDLED:

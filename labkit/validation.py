@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["QUANTITIES", "Comparison", "compare", "stages_as_curve", "analytical_curve", "DEFAULT_TOLERANCE"]
+__all__ = ["QUANTITIES", "Comparison", "compare", "stages_as_curve", "analytical_curve", "analytical_stress_grid",
+           "DEFAULT_TOLERANCE"]
 
 from .constants import DARCY, MD_FT, PSI
 
@@ -121,6 +122,12 @@ def stages_as_curve(stages, provenance=None, test_only=False):
     rows = [{"closure_stress_psi": r["closure_stress_psi"], **{c: r[c] for c in
              ("permeability_D", "width_mm", "conductivity_mDft") if c in st.columns}} for _, r in st.iterrows()]
     return curve_from_table(rows, provenance or {"method": "labkit run", "source": "stages"})
+
+
+def analytical_stress_grid(stages, n=61, at_least_psi=12000.0):
+    """Stresses [psi] to draw the analytical model at: a regular grid from 0 plus every stage's stress."""
+    top = max(at_least_psi, float(stages["closure_stress_psi"].max()) if len(stages) else at_least_psi)
+    return np.unique(np.concatenate([np.linspace(0.0, top, n), stages["closure_stress_psi"].to_numpy(float)]))
 
 
 def analytical_curve(stress_psi, params: dict):

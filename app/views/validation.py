@@ -12,13 +12,10 @@ run, result, out_dir = support.page_run("Validation")
 from labkit.models import datasets  # noqa: E402
 from labkit.pipeline import model_parameters  # noqa: E402
 from labkit.report import build_report, difference_figure, stress_figure  # noqa: E402
-from labkit.validation import analytical_curve, compare  # noqa: E402
+from labkit.validation import analytical_curve, analytical_stress_grid, compare  # noqa: E402
 
 stages = result.stages
-run_info = {"source": result.metadata["source"], "sha256": result.metadata["sha256"],
-            "row_count": result.metadata["row_count"], "viscosity_method": result.metadata.get("viscosity_method"),
-            "config": result.metadata.get("config"), "config_hash": result.metadata.get("config_hash"),
-            "labkit_version": result.metadata.get("labkit_version")}
+run_info = result.metadata  # run.json of the catalog's outputs: source, sha256, config, versions
 
 choices = ["analytical (Li et al. 2015)", "thesis-dem (DEM–FEM–CFD, Table 9)", "thesis-lab (Table 8)",
            *[f"data sheet: {n}" for n in datasets.bundled_names() if n.startswith("tds:")], "uploaded simulation file"]
@@ -51,8 +48,7 @@ with st.expander("analytical-model parameters", expanded=choice.startswith("anal
                                                  float(defaults["formation_thickness"].magnitude), 1.0),
         "distance_coefficient": c[3].number_input("distance coefficient K", 1.0, 5.0, 1.0, 0.05),
     }
-stress_grid = tuple(np.unique(np.concatenate([np.linspace(0, max(12000.0, stages["closure_stress_psi"].max()), 61),
-                                              stages["closure_stress_psi"].to_numpy(float)])).tolist())
+stress_grid = tuple(analytical_stress_grid(stages).tolist())
 analytic = analytical(stress_grid, json.dumps(params, sort_keys=True))
 
 model, model_name, model_inputs = None, None, []
