@@ -370,7 +370,7 @@ def read_log(path, *, column_map=None, decimal: str | None = None, skip_bad_rows
     if decimal is None:
         decimal = _sniff_decimal(rows_sample, delim)
     elif decimal not in (".", ","):
-        raise IngestError(f"decimal mark must be '.' or ','", found=decimal, file=label)
+        raise IngestError("decimal mark must be '.' or ','", found=decimal, file=label)
     if decimal == "," and delim == ",":
         raise IngestError("a comma cannot be both the delimiter and the decimal mark", file=label)
 

@@ -141,7 +141,7 @@ def _step_width(ds, cfg, ctx):
     w = np.nanmean(np.stack([ds[h].values for h in have]), axis=0) if len(have) == 2 else ds[have[0]].values
     if len(have) == 1:
         ctx["notes"].append(f"only {have[0]} present: the pack width is that one sensor")
-    return {"width": (w, {"units": "m", "long_name": "mean pack width", "derived": " , ".join(have)})}
+    return {"width": (w, {"units": "m", "long_name": "mean pack width", "derived": ", ".join(have)})}
 
 
 def _step_width_corrected(ds, cfg, ctx):

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from labkit.units import Quantity as Q
-from labkit.units import UnitsError, check_units, parse_unit, ureg
+from labkit.units import UnitsError, check_units, parse_unit
 
 
 @pytest.mark.parametrize(

@@ -69,7 +69,7 @@ try:
             st.info("Upload a model curve: CSV with closure_stress_psi and permeability_D / width_mm / "
                     "conductivity_mDft, or netCDF in the documented format (schemas/model_curve.schema.json).")
             st.stop()
-        from labkit.storage import safe_filename, sha256_of, store_raw
+        from labkit.storage import safe_filename, store_raw
 
         path, sha, _ = store_raw(support.data_root(), safe_filename(up.name), up.getvalue())
         model, model_name = datasets.load_model_curve(path), up.name
