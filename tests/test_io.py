@@ -336,3 +336,16 @@ def test_other_lab_layout_gives_the_same_numbers(sample_dir):
     np.testing.assert_allclose(other.records["closure_stress"].values, ref.records["closure_stress"].values,
                                rtol=1e-9)
     assert other.records["pore_pressure"].attrs["pressure_reference"] == "absolute"
+
+
+def test_dashboard_style_column_map_dict(sample_dir):
+    """The Upload page's corrected mapping: every header with a channel (or extra_) and a unit."""
+    cmap = {"columns": {"Elapsed Time [hh:mm:ss]": {"channel": "time"},
+                        "Pc [bar]": {"channel": "closure_pressure", "unit": "bara"},
+                        "k [D]": {"channel": "extra_column"},
+                        "T [°C]": {"channel": "temperature", "unit": "degF"}},
+            "ignore": []}
+    ds, meta = read_log(sample_dir / "table7_lab_export.txt", column_map=cmap)
+    assert "permeability" not in ds and "extra_k" in ds  # demoted to an extra column, values kept
+    assert ds["closure_pressure"].attrs["pressure_reference"] == "absolute"
+    assert ds["temperature"].values[0] == pytest.approx((21.4 - 32) / 1.8 + 273.15)  # unit corrected
