@@ -17,7 +17,8 @@ def _build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="labkit",
         description="Proppant-conductivity lab data (API RP 19D / ISO 13503-5): ingest logs, reduce them to "
-                    "permeability and conductivity per stage, check them against the standard, benchmark.",
+                    "permeability and conductivity per stage, check them against the standard, validate them "
+                    "against models, keep a catalog of runs and reprocess it, run the dashboard, benchmark.",
         epilog="Run 'labkit COMMAND --help' for each command's options.",
     )
     parser.add_argument("--version", action="store_true", help="print the labkit version and exit")
