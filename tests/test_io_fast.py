@@ -194,3 +194,101 @@ def test_write_netcdf_waits_for_labkits_netcdf_lock(sample_dir, tmp_path):
         assert not done.wait(0.5) and not target.exists()
     worker.join(60)
     assert done.is_set() and target.exists()
+
+
+strict_parts = st.tuples(st.integers(0, 10**9 - 1), st.integers(0, 59), st.integers(0, 59),
+                         st.text("0123456789", max_size=9), st.booleans())
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(strict_parts, min_size=1, max_size=60))
+def test_numpy_hms_parser_takes_strict_times_and_equals_the_reference(parts):
+    import pandas as pd
+
+    from labkit.io.timefmt import _as_arrow, _hms_strict
+
+    strings = [f"{h}:{m:02d}:{s:02d}" + (f".{frac}" if dot else "") for h, m, s, frac, dot in parts]
+    series = pd.Series(strings, dtype="str")
+    assert _hms_strict(_as_arrow(series)) is not None  # the numpy path took them all
+    lines = np.arange(len(strings)) + 2
+    np.testing.assert_array_equal(hms_to_seconds(series, "x", "t", lines), hms_reference(strings, "x", "t", lines))
+
+
+@pytest.mark.parametrize("odd", ["1:2:03", "1:02:3", "1:02:03,5", " 1:02:03", "1:02:03 ", "1:02", "1:02:03:04",
+                                 "1:02:03.4.5", "1:02:0.5", "+1:02:03", "1234567890:00:00", "0:00:00.1234567890"])
+def test_numpy_hms_parser_hands_anything_not_strict_to_the_general_parser(odd):
+    import pandas as pd
+
+    from labkit.io.timefmt import _as_arrow, _hms_strict
+
+    values = ["0:00:00", odd, "0:00:30"]
+    assert _hms_strict(_as_arrow(pd.Series(values, dtype="str"))) is None
+    lines = np.array([5, 6, 7])
+    try:
+        expected = hms_reference(values, "x", "t", lines)
+    except IngestError as exc:
+        with pytest.raises(IngestError, match="line 6"):
+            hms_to_seconds(pd.Series(values, dtype="str"), "x", "t", lines)
+        assert "line 6" in str(exc)
+    else:
+        np.testing.assert_array_equal(hms_to_seconds(pd.Series(values, dtype="str"), "x", "t", lines), expected)
+
+
+def _big_plain_log(path, n=120_000, seed=3):
+    """SYNTHETIC: a plain UTF-8 tab-separated log of n records (~7 MB, above pandas' parallel-read size)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 10
+    hms = [f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" for s in t.tolist()]
+    body = np.column_stack([160 + rng.normal(size=n), 27.5 + rng.normal(size=n), 4.7 + 0.01 * rng.normal(size=n),
+                            4.69 + 0.01 * rng.normal(size=n), np.full(n, 2.6), 12.3 + rng.normal(size=n),
+                            121.1 + 0.1 * rng.normal(size=n)])
+    lines = ["# SYNTHETIC test log (tests/test_io_fast.py, seeded)",
+             "Elapsed Time [hh:mm:ss]\tPc [bar]\tPp [bar]\twf1 [mm]\twf2 [mm]\tQ [ml/min]\tΔp [mbar]\tT [°C]"]
+    lines += [h + "\t" + "\t".join(f"{v:.5f}" for v in row) for h, row in zip(hms, body.tolist())]
+    lines[5000] = lines[5000].split("\t", 1)[0] + "\t\t" + lines[5000].split("\t", 2)[2]  # a missing cell
+    path.write_bytes(("\n".join(lines) + "\n").encode("utf-8"))
+    return path
+
+
+def test_a_plain_file_read_by_path_equals_the_stream_and_the_upload(tmp_path):
+    path = _big_plain_log(tmp_path / "big.tsv")
+    src = reader.Source(path, None, path.name, reader.Limits())
+    src.read_head(1 << 20, lambda b: len(b) > 4096)
+    assert src.parser_path("utf-8") == str(path)  # this file is read by path (in parallel by pandas >= 3.1)
+    src.close()
+    by_path = read_log(path)
+    by_stream = read_log(path, data=path.read_bytes())  # an upload: always the stream
+    assert by_path[1]["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    assert by_path[1]["row_count"] == 120_000
+    assert np.isnan(by_path[0]["closure_pressure"].values[4998])  # line 5001 = record 4999
+    assert by_path[0]["source_line"].values[4998] == 5001
+    assert_same(by_path, by_stream, rtol=0)
+
+
+def test_a_quote_in_the_head_or_a_gzip_or_latin1_file_is_read_as_a_stream(tmp_path):
+    quoted = tmp_path / "q.tsv"
+    quoted.write_bytes(b'# operator "A\ntime [s]\tPc [psi]\n0\t1\n10\t2\n')
+    plain = tmp_path / "p.tsv"
+    plain.write_bytes(b"time [s]\tPc [psi]\n0\t1\n10\t2\n")
+    zipped = tmp_path / "p.tsv.gz"
+    zipped.write_bytes(gzip.compress(plain.read_bytes()))
+    for path, encoding, expected in [(quoted, "utf-8", None), (plain, "utf-8", str(plain)), (plain, "latin-1", None),
+                                     (zipped, "utf-8", None)]:
+        src = reader.Source(path, None, path.name, reader.Limits())
+        src.read_head(1 << 20, lambda b: False)
+        assert src.parser_path(encoding) == expected, path
+        src.close()
+    assert read_log(quoted)[1]["row_count"] == 2
+
+
+def test_a_file_replaced_after_opening_is_not_read_by_path(tmp_path):
+    path = tmp_path / "p.tsv"
+    path.write_bytes(b"time [s]\tPc [psi]\n0\t1\n10\t2\n")
+    src = reader.Source(path, None, path.name, reader.Limits())
+    src.read_head(1 << 20, lambda b: False)
+    assert src.same_file()
+    other = tmp_path / "other.tsv"
+    other.write_bytes(b"time [s]\tPc [psi]\n0\t9\n10\t9\n20\t9\n")
+    other.replace(path)  # the name now points at another file
+    assert not src.same_file() and src.parser_path("utf-8") is None
+    src.close()

@@ -6,6 +6,17 @@ import numpy as np
 from .channels import PINT_SI, SI_UNITS, load_channels
 
 
+def record_variable(values, attrs):
+    """A variable on ``time`` from a 1-D numpy array, taken as it is.
+
+    xarray's fast path: no conversion and no probing for duck-array libraries (with Dask
+    installed, the probe alone imports ``dask.array``, about 0.3 s a process).
+    """
+    import xarray as xr
+
+    return xr.Variable(("time",), np.asarray(values), attrs, fastpath=True)
+
+
 def _extra_variable(c, values):
     """An unmapped column: numbers when every present cell is one, else the text as written."""
     import pandas as pd
@@ -21,13 +32,16 @@ def _extra_variable(c, values):
 
 
 def _to_si(v, unit, dimension):
-    """``v`` (float64, owned) converted in place from ``unit`` to labkit's SI unit of ``dimension``."""
+    """``v`` (float64) from ``unit`` to labkit's SI unit of ``dimension``: in place when ``v`` is writeable.
+
+    A read-only ``v`` (a view of the parser's frame) gives a new array, even for a factor of 1.
+    """
     from ..units import ureg
 
     if unit.dimensionality == ureg.degC.dimensionality and dimension == "[temperature]":
         return ureg.Quantity(v, unit).to("K").magnitude
-    np.multiply(v, ureg.Quantity(1.0, unit).to(PINT_SI[SI_UNITS[dimension]]).magnitude, out=v)
-    return v
+    factor = ureg.Quantity(1.0, unit).to(PINT_SI[SI_UNITS[dimension]]).magnitude
+    return np.multiply(v, factor, out=v if v.flags.writeable else None)
 
 
 def _channel_variable(c, v, line_numbers, warn_list):
@@ -35,6 +49,7 @@ def _channel_variable(c, v, line_numbers, warn_list):
     spec = load_channels()[c.channel]
     infinite = np.isinf(v)
     if infinite.any():  # "inf"/"-inf" in a lab log is a logger's overflow: a missing value
+        v = v if v.flags.writeable else v.copy()
         v[infinite] = np.nan
         i = int(np.flatnonzero(infinite)[0])
         warn_list.append(f"column {c.header!r}: {int(infinite.sum())} infinite value(s) read as missing "
@@ -53,7 +68,8 @@ def to_dataset(parsed, columns, warn_list):
 
     line_numbers = parsed.line_numbers
     data_vars = {
-        "source_line": ("time", line_numbers.astype(np.int64), {"long_name": "line of the record in the raw file"}),
+        "source_line": record_variable(line_numbers.astype(np.int64),
+                                       {"long_name": "line of the record in the raw file"}),
     }
     for c in columns:
         if c.channel == "time":
@@ -63,8 +79,9 @@ def to_dataset(parsed, columns, warn_list):
             while key in data_vars:
                 key += "_"
             values = parsed.texts[c.index] if c.index in parsed.texts else parsed.numbers[c.index]
-            data_vars[key] = ("time", *_extra_variable(c, values))
+            data_vars[key] = record_variable(*_extra_variable(c, values))
         else:
-            data_vars[c.channel] = ("time", *_channel_variable(c, parsed.numbers.pop(c.index), line_numbers,
-                                                               warn_list))
-    return xr.Dataset(data_vars, coords={"time": ("time", parsed.time, {"units": "s", "long_name": "elapsed time"})})
+            values = parsed.numbers.pop(c.index)
+            data_vars[c.channel] = record_variable(*_channel_variable(c, values, line_numbers, warn_list))
+    time = record_variable(np.asarray(parsed.time, dtype=float), {"units": "s", "long_name": "elapsed time"})
+    return xr.Dataset(data_vars, coords={"time": time})

@@ -112,12 +112,23 @@ def _row_estimate(src, offset) -> int:
 
 def _parse(src, layout, columns, kind, label, offset, skip_bad_rows):
     """The body: the fast parser, else (or to skip rows) the line-by-line one on a second pass."""
-    from .text import read_fast, read_lines, short_rows, text_lines
+    from .text import ONE_PIECE_ROWS, read_fast, read_lines, short_rows, text_lines
 
     enc = "utf-8" if layout.encoding == "utf-8-sig" else layout.encoding
     if not skip_bad_rows:
-        parsed, suspects = read_fast(src.body_stream(offset), layout, columns, kind, label, enc,
-                                     _row_estimate(src, offset))
+        rows = _row_estimate(src, offset)
+        path = src.parser_path(enc) if rows <= ONE_PIECE_ROWS else None
+        if path is None:
+            parsed, suspects = read_fast(src.body_stream(offset), layout, columns, kind, label, enc, rows)
+        else:  # pandas reads the file itself (in parallel) while a thread hashes it
+            hashing = src.finish_in_background()
+            try:
+                parsed, suspects = read_fast(path, layout, columns, kind, label, enc, rows)
+            finally:
+                hashing.join()
+            if not src.same_file():
+                raise IngestError("the file changed while it was read", file=label,
+                                  expected="a log that is not being written to; copy it first")
         if parsed is not None and suspects:
             again = src.reopen()
             again.read_head(len(src.head), lambda b: len(b) >= len(src.head))

@@ -217,6 +217,38 @@ class Source:
         isize = int.from_bytes(tail, "little") if len(tail) == 4 else 0
         return isize if isize >= raw_size else None  # wrapped past 4 GiB, or damaged: unknown
 
+    def parser_path(self, encoding: str) -> str | None:
+        """The file's path for a parser that opens it itself, or None when it must read the stream.
+
+        Only a plain (not gzip) UTF-8 file on disk whose head has no quote character
+        qualifies (pandas then counts the lines before the body as labkit does), and only
+        while the path still names the file opened (same device, inode, size and mtime).
+        """
+        if self._data is not None or self.gzip or encoding not in ("utf-8", "utf-8-sig") or b'"' in self.head:
+            return None
+        return str(self._path) if self.same_file() else None
+
+    def same_file(self) -> bool:
+        """True while the path names the very file this Source opened, unchanged."""
+        try:
+            now = os.stat(self._path)
+        except OSError:
+            return False
+        then = os.fstat(self._raw._fh.fileno())
+        return (now.st_dev, now.st_ino, now.st_size, now.st_mtime_ns) == \
+            (then.st_dev, then.st_ino, then.st_size, then.st_mtime_ns)
+
+    def finish_in_background(self):
+        """Hash the rest of the raw file in a thread (file reads and sha256 release the GIL).
+
+        Returns the thread; join it before :meth:`finish` or :meth:`close`.
+        """
+        import threading
+
+        worker = threading.Thread(target=self._raw.drain, name="labkit-sha256", daemon=True)
+        worker.start()
+        return worker
+
     def reopen(self) -> "Source":
         """A fresh Source on the same input (a second pass: the line-by-line parser)."""
         return Source(self._path, self._data, self.label, self.limits)

@@ -96,6 +96,14 @@ class _Parts:
             bigger[: self.n] = a[: self.n]
             self.arrays[key] = bigger
 
+    def take(self, get, t, lines):
+        """The one and only piece, without copying: its columns become the arrays (read-only views)."""
+        self.n = self.cap = len(lines)
+        self.arrays = {i: np.asarray(get(i), dtype=float) for i in self.numeric}
+        self.arrays["time"], self.arrays["lines"] = t, lines
+        for i in self.text:
+            self.texts[i].append(np.asarray(get(i), dtype=object))
+
     def add(self, get, t, lines):
         k = len(lines)
         if self.n + k > self.cap:
@@ -115,16 +123,23 @@ class _Parts:
 
 
 def _chunks(stream, layout, columns, time_kind, encoding, one_piece):
+    """DataFrames of the body: ``stream`` is a binary stream at the body, or the file's path.
+
+    Given a path (a plain UTF-8 file read in one piece), pandas skips the lines before the
+    body itself and may split the file between threads (pandas >= 3.1 reads a local file
+    path in parallel), about twice as fast on two cores as from a stream.
+    """
     import pandas as pd
 
     names = [f"c{c.index}" for c in columns]
     dtypes = {f"c{c.index}": (str if _is_text(c, time_kind) else "float64") for c in columns}
+    skip = layout.data_start if isinstance(stream, str) else None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         frames = pd.read_csv(
             stream, sep=layout.delimiter, header=None, names=names, dtype=dtypes, decimal=layout.decimal,
             skip_blank_lines=False, engine="c", quotechar='"', na_values=list(MISSING_VALUES),
-            keep_default_na=False, on_bad_lines="error", encoding=encoding,
+            keep_default_na=False, on_bad_lines="error", encoding=encoding, skiprows=skip, compression=None,
             chunksize=None if one_piece else CHUNK_ROWS,
         )
         yield from ([frames] if one_piece else frames)
@@ -142,6 +157,9 @@ def _blank_rows(chunk, first) -> np.ndarray:
 def read_fast(stream, layout, columns, time_kind, label, encoding, capacity=CHUNK_ROWS):
     """The body through pandas' C parser in chunks, or ``(None, first_suspect_line)`` to diagnose.
 
+    ``stream``: a binary stream positioned at the body, or the path of a plain UTF-8 file
+    (see :func:`_chunks`).
+
     Returns ``(Parsed, suspects)``: ``suspects`` are lines whose last cell came back missing,
     which may be short rows (the C parser fills them with NaN); the caller checks them.
     """
@@ -151,7 +169,8 @@ def read_fast(stream, layout, columns, time_kind, label, encoding, capacity=CHUN
     parts, suspects, offset = _Parts(columns, time_kind, capacity), [], 0
     first, last = f"c{columns[0].index}", f"c{columns[-1].index}"
     try:
-        for chunk in _chunks(stream, layout, columns, time_kind, encoding, capacity <= ONE_PIECE_ROWS):
+        one_piece = capacity <= ONE_PIECE_ROWS
+        for chunk in _chunks(stream, layout, columns, time_kind, encoding, one_piece):
             # rows with one field more than the header come back with an implicit index
             if not isinstance(chunk.index, pd.RangeIndex) or chunk.index.start != offset:
                 return None, None
@@ -167,7 +186,10 @@ def read_fast(stream, layout, columns, time_kind, label, encoding, capacity=CHUN
                 if suspects and suspects[0] < int(lines[0]) + len(lines):
                     return None, None  # a short row may come first: let the line-by-line parser order them
                 raise
-            parts.add(lambda i: chunk[f"c{i}"], t, lines)
+            if one_piece:
+                parts.take(lambda i: chunk[f"c{i}"].to_numpy(), t, lines)
+            else:
+                parts.add(lambda i: chunk[f"c{i}"], t, lines)
     except IngestError:
         raise
     except UnicodeDecodeError:

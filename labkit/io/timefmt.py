@@ -52,6 +52,73 @@ def _hms_combine(hms, strings, label, column, line_numbers) -> np.ndarray:
     return hms[:, 0] * 3600.0 + hms[:, 1] * 60.0 + hms[:, 2]
 
 
+_DIGIT_POWERS = 10.0 ** np.arange(16)
+
+
+def _digits_value(data, start, stop):
+    """The integers written in ``data[start:stop]`` (ASCII digits; runs of at most 9 digits)."""
+    width = stop - start
+    value = np.zeros(start.size, dtype=np.int64)
+    if width.size == 0:
+        return value
+    shortest, longest = int(width.min()), int(width.max())
+    for j in range(longest):  # the j-th digit from the right; only runs that long have one
+        if j < shortest:
+            value += (data[stop - 1 - j].astype(np.int64) - 48) * 10 ** j
+        else:
+            has = width > j
+            value[has] += (data[stop[has] - 1 - j].astype(np.int64) - 48) * 10 ** j
+    return value
+
+
+#: byte classes for :func:`_hms_strict`: 0 a digit, 1 a colon, 2 a decimal point, 3 anything else
+_BYTE_CLASS = np.full(256, 3, dtype=np.uint8)
+_BYTE_CLASS[48:58], _BYTE_CLASS[58], _BYTE_CLASS[46] = 0, 1, 2
+
+
+def _hms_strict(arr):
+    """Seconds of a pyarrow string array in the strict form ``H:MM:SS[.f]`` (decimal point), or None.
+
+    Works on the array's bytes with numpy: every string must be digits with exactly two
+    colons, two-digit minutes and seconds, at most 9 digits of hours and 9 of a fraction,
+    no blanks, no nulls.  Anything else (``1:2:3``, a comma, spaces) returns None and the
+    general path (:func:`_hms_arrow`) decides, so the result is always what it would give:
+    the seconds' fraction is parsed exactly as an integer over a power of ten (one rounding).
+    """
+    n = len(arr)
+    if arr.null_count or n == 0:
+        return None
+    _, off_buf, data_buf = arr.buffers()
+    wide = str(arr.type) == "large_string"
+    offsets = np.frombuffer(off_buf, dtype=np.int64 if wide else np.int32)[arr.offset: arr.offset + n + 1]
+    offsets = offsets.astype(np.int64)
+    data = np.frombuffer(data_buf, dtype=np.uint8)
+    classes = _BYTE_CLASS[data[offsets[0]: offsets[-1]]]
+    counts = np.bincount(classes, minlength=4)
+    if counts[1] != 2 * n or counts[3] or counts[2] > n:
+        return None
+    colon = np.flatnonzero(classes == 1) + offsets[0]
+    start, stop, c1, c2 = offsets[:-1], offsets[1:], colon[0::2], colon[1::2]
+    if not ((c1 > start).all() and (c1 - start <= 9).all() and (c2 == c1 + 3).all() and (stop >= c2 + 3).all()):
+        return None
+    minutes = (data[c1 + 1].astype(np.int64) - 48) * 10 + data[c1 + 2] - 48
+    whole = (data[c2 + 1].astype(np.int64) - 48) * 10 + data[c2 + 2] - 48
+    if counts[2] == 0:
+        if (stop != c2 + 3).any():
+            return None
+        seconds = whole.astype(float)
+    else:
+        has_dot = stop > c2 + 3
+        dot = np.flatnonzero(classes == 2) + offsets[0]
+        if dot.size != int(has_dot.sum()) or not (dot == (c2 + 3)[has_dot]).all() or (stop - c2 - 4 > 9).any():
+            return None
+        frac_width = np.where(has_dot, stop - c2 - 4, 0)
+        fraction = _digits_value(data, c2 + 4, np.where(has_dot, stop, c2 + 4))
+        seconds = (whole * 10 ** frac_width + fraction) / _DIGIT_POWERS[frac_width]
+    hours = _digits_value(data, start, c1)
+    return np.column_stack([hours.astype(float), minutes.astype(float), seconds])
+
+
 def _hms_arrow(arr, label, column, line_numbers) -> np.ndarray:
     """h:mm:ss on a pyarrow string array: RE2 match, split and cast in C++ (no per-string Python)."""
     import pyarrow as pa
@@ -89,6 +156,9 @@ def hms_to_seconds(values, label, column, line_numbers) -> np.ndarray:
     """
     arrow = _as_arrow(values)
     if arrow is not None:
+        hms = _hms_strict(arrow)
+        if hms is not None:
+            return _hms_combine(hms, arrow, label, column, line_numbers)
         return _hms_arrow(arrow, label, column, line_numbers)
     return hms_reference(list(values), label, column, line_numbers)
 

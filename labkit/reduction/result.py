@@ -8,6 +8,7 @@ import numpy as np
 
 from ..constants import HOUR, PSI
 from ..errors import ReductionError
+from ..io.dataset import record_variable
 from . import checks as _builtin_checks  # noqa: F401 - registers the built-in checks
 from . import uncertainty_checks as _u_checks, uncertainty_columns as _u_columns  # noqa: F401 - registers them
 from .checks import measure_ramps
@@ -146,7 +147,7 @@ def reduce_run(ds, metadata, config, *, viscosity_method=None, salinity=None, ou
     checks, qc_findings, flags = quality_checks(ds, segments, stages, config)
     findings = _stage_findings(ds, segments, config) + findings + qc_findings
     findings += [finding("note", "info", None, note) for note in ctx["notes"]]
-    ds["qc_flags"] = ("time", flags, {"long_name": "QC flags per record",
+    ds["qc_flags"] = record_variable(flags, {"long_name": "QC flags per record",
                                       "flag_masks": np.array(list(FLAGS.values()), dtype=np.int32),
                                       "flag_meanings": " ".join(FLAGS)})
     qc = {

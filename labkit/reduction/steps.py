@@ -11,6 +11,7 @@ import warnings
 import numpy as np
 
 from ..errors import LabkitError, ReductionError
+from ..io.dataset import record_variable
 from .physics import _darcy_kernel
 
 __all__ = ["STEPS", "plan_steps", "reduce_records", "POSITIVE"]
@@ -227,7 +228,7 @@ def reduce_records(ds, config, targets=("conductivity",), viscosity_method=None,
             original = ds[name].values
             clean = _sanitise(name, original, ctx)
             if clean is not original:
-                ds[name] = ("time", clean, ds[name].attrs)
+                ds[name] = record_variable(clean, ds[name].attrs)
     for step in plan:
         try:
             new = STEPS[step][2](ds, config, ctx)
@@ -236,7 +237,7 @@ def reduce_records(ds, config, targets=("conductivity",), viscosity_method=None,
                 exc.file = source or ds.attrs.get("source")
             raise
         for name, (values, attrs) in new.items():
-            ds[name] = ("time", _sanitise(name, values, ctx), attrs)
+            ds[name] = record_variable(_sanitise(name, values, ctx), attrs)
     ctx["steps"] = plan
     return ds, ctx
 
