@@ -151,11 +151,18 @@ def process_file(log_path, *, config=None, out_dir=None, viscosity_method=None, 
                         data=data, name=name, sheet=sheet)
     _column_map_use(column_map, meta, map_label)
     progress("reducing")
+    records_writer = _RecordsWriter(out, compress) if write else None
     try:
-        result = reduce_run(ds, meta, config)
+        result = reduce_run(ds, meta, config, on_records=records_writer.start if write else None)
     except LabkitError as exc:  # a reduction error names the log it comes from
+        if records_writer is not None:
+            records_writer.abort()
         if not exc.file:
             exc.file = meta.get("source") or str(log_path)
+        raise
+    except BaseException:
+        if records_writer is not None:
+            records_writer.abort()
         raise
     result.metadata.update(labkit_version=__version__, config=config.to_dict(), config_hash=config.hash(),
                            config_source=config.source)
@@ -165,15 +172,40 @@ def process_file(log_path, *, config=None, out_dir=None, viscosity_method=None, 
     progress("writing")
     try:
         out.mkdir(parents=True, exist_ok=True)
-        _write_outputs(result, meta, config, out, compress)
+        _write_outputs(result, meta, config, out, compress, records_writer)
     except OSError as exc:  # disk full, permissions changed meanwhile, ...
         raise StorageError(f"cannot write the outputs: {exc.strerror or exc}", file=out) from None
+    finally:
+        records_writer.abort()  # a no-op once finished; removes the temporary file after a failure
     progress("done")
     return result, out
 
 
-def _write_outputs(result, meta, config, out, compress):
-    """records.nc, stages.csv, qc.json, run.json into ``out`` (each written atomically)."""
+class _RecordsWriter:
+    """records.nc begun in the background once the records are final (:class:`labkit.io.BackgroundNetcdf`);
+    a failure to start (the folder went away) is a :class:`StorageError` naming the folder."""
+
+    def __init__(self, out, compress):
+        from .io.writers import BackgroundNetcdf
+
+        self.out, self.writer = out, BackgroundNetcdf(out / "records.nc", compress)
+
+    def start(self, ds):
+        try:
+            self.writer.start(ds)
+        except OSError as exc:
+            raise StorageError(f"cannot write the outputs: {exc.strerror or exc}", file=self.out) from None
+
+    def finish(self, ds):
+        self.writer.finish(ds)
+
+    def abort(self):
+        self.writer.abort()
+
+
+def _write_outputs(result, meta, config, out, compress, records_writer=None):
+    """records.nc, stages.csv, qc.json, run.json into ``out`` (each written atomically; records.nc
+    finished by ``records_writer`` when it was begun in the background)."""
     from .io import atomic_write_text, write_csv, write_netcdf
 
     records = result.records
@@ -188,7 +220,10 @@ def _write_outputs(result, meta, config, out, compress):
         viscosity_method=result.metadata.get("viscosity_method") or "",
         ingest_metadata=json.dumps(_clean(meta), default=_json_default),
     )
-    write_netcdf(records, out / "records.nc", compress=compress)
+    if records_writer is not None:
+        records_writer.finish(records)
+    else:
+        write_netcdf(records, out / "records.nc", compress=compress)
     write_csv(result.stages, out / "stages.csv")
     qc = dict(result.qc)
     qc.update(source=meta["source"], source_sha256=meta["sha256"], labkit_version=__version__,

@@ -292,3 +292,66 @@ def test_a_file_replaced_after_opening_is_not_read_by_path(tmp_path):
     other.replace(path)  # the name now points at another file
     assert not src.same_file() and src.parser_path("utf-8") is None
     src.close()
+
+
+def _records(sample_dir):
+    ds, _ = read_log(sample_dir / "table7_lab_export.txt")
+    ds.attrs["note"] = "before"
+    return ds
+
+
+def test_background_records_write_equals_write_netcdf(sample_dir, tmp_path):
+    import xarray as xr
+
+    from labkit.io.dataset import record_variable
+    from labkit.io.writers import BackgroundNetcdf
+
+    ds = _records(sample_dir)
+    writer = BackgroundNetcdf(tmp_path / "bg" / "records.nc").start(ds)
+    assert writer._thread is not None  # the lock was free: written in the background
+    ds["closure_pressure"] = record_variable(ds["closure_pressure"].values * 2, ds["closure_pressure"].attrs)
+    ds["qc_flags"] = record_variable(np.arange(ds.sizes["time"], dtype=np.int32), {"long_name": "flags"})
+    ds.attrs["note"] = "after"
+    writer.finish(ds)
+    write_netcdf(ds, tmp_path / "fg" / "records.nc")
+    with xr.open_dataset(tmp_path / "bg" / "records.nc") as a, xr.open_dataset(tmp_path / "fg" / "records.nc") as b:
+        assert a.identical(b) and list(a.variables) == list(b.variables)
+        assert a.attrs["note"] == "after"
+    assert sorted(p.name for p in (tmp_path / "bg").iterdir()) == ["records.nc"]  # no temporary file left
+
+
+def test_background_records_write_falls_back_when_the_caller_holds_the_lock(sample_dir, tmp_path):
+    from labkit.io.writers import BackgroundNetcdf
+
+    ds = _records(sample_dir)
+    with NETCDF_LOCK:  # e.g. a dashboard thread reading; the writer must not wait for it (or deadlock)
+        writer = BackgroundNetcdf(tmp_path / "records.nc").start(ds)
+        assert writer._thread is None
+        writer.finish(ds)  # written whole, here (the lock is reentrant)
+    assert (tmp_path / "records.nc").is_file()
+    assert [p.name for p in tmp_path.iterdir()] == ["records.nc"]
+
+
+def test_background_records_write_abort_leaves_nothing(sample_dir, tmp_path):
+    from labkit.io.writers import BackgroundNetcdf
+
+    writer = BackgroundNetcdf(tmp_path / "records.nc").start(_records(sample_dir))
+    writer.abort()
+    writer.abort()  # twice is harmless
+    assert list(tmp_path.iterdir()) == []
+    assert NETCDF_LOCK.acquire(blocking=False)  # released by the thread
+    NETCDF_LOCK.release()
+
+
+def test_a_reduction_error_after_the_records_write_began_leaves_no_file(sample_dir, tmp_path, monkeypatch):
+    import labkit.reduction.result as result
+    from labkit.errors import ReductionError
+    from labkit.pipeline import process_file
+
+    def broken(*args, **kwargs):
+        raise ReductionError("broken on purpose")
+
+    monkeypatch.setattr(result, "summarise_stages", broken)  # fails after on_records started the write
+    with pytest.raises(ReductionError, match="broken on purpose"):
+        process_file(sample_dir / "table7_lab_export.txt", config=sample_dir / "table7_run.toml", out_dir=tmp_path / "o")
+    assert not (tmp_path / "o").exists()  # nothing left behind, not even the folder

@@ -19,6 +19,7 @@ from pathlib import Path
 from ..errors import IngestError
 
 BLOCK = 1 << 20
+HEAD_BLOCK = 1 << 16  # the first read of the head
 _LINE_BREAK = re.compile(rb"\r\n|\r|\n")
 
 
@@ -169,8 +170,10 @@ class Source:
     def read_head(self, max_bytes: int, enough) -> bytes:
         """Read blocks until ``enough(head)`` or the end; ``head`` ends on a line break unless at the end."""
         buf = bytearray(self.head + self._rest)
+        size = HEAD_BLOCK  # small first (a head of ~250 lines is a few tens of kB), doubling up to BLOCK
         while not enough(buf) and len(buf) <= max_bytes and not self._eof:
-            block = self._plain.read(min(BLOCK, max_bytes + 1 - len(buf)) or 1)
+            block = self._plain.read(min(size, max_bytes + 1 - len(buf)) or 1)
+            size = min(2 * size, BLOCK)
             if not block:
                 self._eof = True
                 break

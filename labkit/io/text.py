@@ -132,7 +132,10 @@ def _chunks(stream, layout, columns, time_kind, encoding, one_piece):
     import pandas as pd
 
     names = [f"c{c.index}" for c in columns]
-    dtypes = {f"c{c.index}": (str if _is_text(c, time_kind) else "float64") for c in columns}
+    # the text time column (h:mm:ss, ISO) is left to pandas' inference, which makes it a string
+    # column anyway and is much faster than an explicit ``str`` (0.25 against 0.5 s at 900k rows)
+    dtypes = {f"c{c.index}": (str if _is_text(c, time_kind) else "float64") for c in columns
+              if not (c.channel == "time" and time_kind != "number")}
     skip = layout.data_start if isinstance(stream, str) else None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -1,6 +1,7 @@
 """Writers: atomic file writes, records as netCDF4, CSV with formula-like cells neutralised."""
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import tempfile
@@ -71,6 +72,26 @@ def _nc_attr(value):
     return value
 
 
+def _is_flat(ds) -> bool:
+    """True when netCDF4 takes every variable as it is (numbers and text)."""
+    return all(v.dtype.kind in "fiuUSO" for v in ds.variables.values())
+
+
+def _put_variable(nc, name, dims, values, attrs, compress):
+    if values.dtype.kind in "fiu":
+        v = nc.createVariable(name, values.dtype, dims, zlib=compress, complevel=1, shuffle=compress)
+    else:
+        v = nc.createVariable(name, str, dims)
+        values = values.astype(str).astype(object)
+    v.setncatts({k: _nc_attr(val) for k, val in attrs.items()})
+    v[:] = values
+
+
+def _snapshot(ds, skip=()):
+    """``(name, dims, values, attrs)`` of the variables of ``ds`` not in ``skip``, in order."""
+    return [(name, var.dims, var.values, dict(var.attrs)) for name, var in ds.variables.items() if name not in skip]
+
+
 def _write_flat_netcdf(ds, tmp, compress):
     """netCDF4 directly for a Dataset of numeric/text variables (no xarray writer, no dask probing)."""
     import netCDF4
@@ -78,16 +99,108 @@ def _write_flat_netcdf(ds, tmp, compress):
     with NETCDF_LOCK, netCDF4.Dataset(tmp, "w", format="NETCDF4") as nc:
         for dim, size in ds.sizes.items():
             nc.createDimension(dim, size)
-        for name, var in ds.variables.items():
-            values = var.values
-            if values.dtype.kind in "fiu":
-                v = nc.createVariable(name, values.dtype, var.dims, zlib=compress, complevel=1, shuffle=compress)
-            else:
-                v = nc.createVariable(name, str, var.dims)
-                values = values.astype(str).astype(object)
-            v.setncatts({k: _nc_attr(val) for k, val in var.attrs.items()})
-            v[:] = values
+        for name, dims, values, attrs in _snapshot(ds):
+            _put_variable(nc, name, dims, values, attrs, compress)
         nc.setncatts({k: _nc_attr(val) for k, val in ds.attrs.items()})
+
+
+class BackgroundNetcdf:
+    """records.nc written while the caller goes on: :meth:`start` writes the variables the Dataset
+    has now in a thread; :meth:`finish` adds the rest and the attributes and renames the file into
+    place, as :func:`write_netcdf` would have written it (the same variables in the same order).
+
+    The thread holds :data:`NETCDF_LOCK` from start to finish; when the lock is busy (another
+    thread reads or writes netCDF, or the caller holds it) or the Dataset is not flat,
+    :meth:`start` does nothing and :meth:`finish` writes the whole file then.  The arrays handed
+    over must not change until :meth:`finish` (a variable replaced meanwhile is written again).
+    Always call :meth:`finish` or :meth:`abort` (which removes the temporary file).
+    """
+
+    def __init__(self, path, compress: bool = False):
+        self.path, self.compress = Path(path), compress
+        self._thread, self._error, self._final = None, None, None
+        self._go, self._locked, self._owns_lock = threading.Event(), threading.Event(), False
+
+    def start(self, ds):
+        """Begin writing the variables ``ds`` has now (returns self)."""
+        if not _is_flat(ds):
+            return self
+        self._made_folder = not self.path.parent.exists()
+        self._tmp = _temporary(self.path)
+        self._started = dict(ds.variables)  # name -> Variable, to tell replaced ones at finish
+        self._variables, self._sizes = _snapshot(ds), dict(ds.sizes)
+        self._thread = threading.Thread(target=self._run, name="labkit-records.nc", daemon=True)
+        self._thread.start()
+        self._locked.wait()
+        if not self._owns_lock:  # busy: the whole file is written at finish instead
+            self._thread.join()
+            self._thread = None
+            Path(self._tmp).unlink(missing_ok=True)
+        return self
+
+    def _run(self):
+        self._owns_lock = NETCDF_LOCK.acquire(blocking=False)
+        self._locked.set()
+        if not self._owns_lock:
+            return
+        try:
+            import netCDF4
+
+            with netCDF4.Dataset(self._tmp, "w", format="NETCDF4") as nc:
+                for dim, size in self._sizes.items():
+                    nc.createDimension(dim, size)
+                for name, dims, values, attrs in self._variables:
+                    _put_variable(nc, name, dims, values, attrs, self.compress)
+                self._go.wait()
+                if self._final is None:  # aborted
+                    return
+                rest, attrs = self._final
+                for name, dims, values, var_attrs in rest:
+                    if name in self._started:  # replaced since start: its new values
+                        nc.variables[name][:] = values
+                    else:
+                        _put_variable(nc, name, dims, values, var_attrs, self.compress)
+                nc.setncatts({k: _nc_attr(val) for k, val in attrs.items()})
+        except BaseException as exc:  # handed to the caller by finish()
+            self._error = exc
+        finally:
+            NETCDF_LOCK.release()
+
+    def finish(self, ds):
+        """Write what is left of ``ds`` (new or replaced variables, attributes) and commit the file."""
+        if self._thread is None:
+            write_netcdf(ds, self.path, compress=self.compress)
+            return
+        if list(ds.variables)[: len(self._started)] != list(self._started) or not _is_flat(ds):
+            self.abort()  # reordered or no longer flat: write it whole, as write_netcdf would
+            write_netcdf(ds, self.path, compress=self.compress)
+            return
+        rest = [(name, var.dims, var.values, dict(var.attrs)) for name, var in ds.variables.items()
+                if self._started.get(name) is not var]
+        self._final = (rest, dict(ds.attrs))
+        self._go.set()
+        self._thread.join()
+        self._thread = None
+        try:
+            if self._error is not None:
+                raise self._error
+            _commit(self._tmp, self.path)
+        except BaseException:
+            Path(self._tmp).unlink(missing_ok=True)
+            raise
+
+    def abort(self):
+        """Stop and remove the temporary file (the caller failed before :meth:`finish`)."""
+        if self._thread is None:
+            return
+        self._final = None
+        self._go.set()
+        self._thread.join()
+        self._thread = None
+        Path(self._tmp).unlink(missing_ok=True)
+        if self._made_folder:  # leave no empty output folder behind (one with other files stays)
+            with contextlib.suppress(OSError):
+                self.path.parent.rmdir()
 
 
 def _write_xarray_netcdf(ds, tmp, compress):
@@ -114,7 +227,7 @@ def write_netcdf(ds, path, compress: bool = False):
     path = Path(path)
     tmp = _temporary(path)
     try:
-        if all(v.dtype.kind in "fiuUSO" for v in ds.variables.values()):
+        if _is_flat(ds):
             _write_flat_netcdf(ds, tmp, compress)
         else:
             _write_xarray_netcdf(ds, tmp, compress)

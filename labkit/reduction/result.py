@@ -118,11 +118,14 @@ def _sorted(ds):
     return ds.isel(time=order) if np.any(np.diff(order) != 1) else ds
 
 
-def reduce_run(ds, metadata, config, *, viscosity_method=None, salinity=None, outputs=("records", "stages", "qc")):
+def reduce_run(ds, metadata, config, *, viscosity_method=None, salinity=None, outputs=("records", "stages", "qc"),
+               on_records=None):
     """The whole chain: records -> stages -> QC, computing only what ``outputs`` need.
 
     ``outputs`` may name ``"records"``, ``"stages"``, ``"qc"`` or ``"stage_boundaries"``
-    (the last needs only the net stress: no viscosity, no permeability).
+    (the last needs only the net stress: no viscosity, no permeability).  ``on_records(ds)``,
+    when given, is called once the per-record variables are final but for ``qc_flags`` (which
+    comes last): the pipeline starts writing records.nc then, while the stages are summarised.
     Raises :class:`labkit.errors.ReductionError` when a needed channel is missing or the run
     cannot be right (:func:`refuse_impossible`).
     """
@@ -132,6 +135,8 @@ def reduce_run(ds, metadata, config, *, viscosity_method=None, salinity=None, ou
     ds, ctx = reduce_records(_sorted(ds), config, targets, viscosity_method=viscosity_method, salinity=salinity,
                              source=metadata.get("source"))
     refuse_impossible(ds, ctx, config, metadata.get("source"))
+    if on_records is not None and not only_boundaries:
+        on_records(ds)
     how: dict = {}
     segments = detect_stages(ds["time"].values, ds["closure_stress"].values,
                              rate_window=config.si("stages", "rate_window"),
