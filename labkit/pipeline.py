@@ -322,5 +322,14 @@ def load_processed(path):
     return stages, docs.get("qc.json"), docs.get("run.json"), inputs
 
 
-# validate/report workflows live in labkit.validating; re-exported here (contract)
-from .validating import _against, model_parameters, report_run, resolve_model, validate_run  # noqa: E402,F401
+# validate/report workflows live in labkit.validating; re-exported here (contract), imported when first
+# used so that ``labkit process`` does not load them
+_VALIDATING = ("_against", "model_parameters", "report_run", "resolve_model", "validate_run")
+
+
+def __getattr__(name):
+    if name in _VALIDATING:
+        from . import validating
+
+        return getattr(validating, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

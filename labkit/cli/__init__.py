@@ -14,26 +14,66 @@ import argparse
 import os
 import sys
 
-from . import bench, catalog, compare, dashboard, process, simulation, validate
+from importlib import import_module
+
 from ._common import VISCOSITY_CHOICES, fail
 
 __all__ = ["main", "build_parser", "VISCOSITY_CHOICES", "COMMANDS"]
 
-#: command name -> function(args) -> exit code
-COMMANDS = {
-    "process": process.run_process,
-    "validate": validate.run_validate,
-    "report": validate.run_report,
-    "catalog": catalog.run_catalog,
-    "reprocess": catalog.run_reprocess,
-    "compare": compare.run_compare,
-    "dashboard": dashboard.run_dashboard,
-    "bench": bench.run_bench,
-    "simulation": simulation.run_simulation,
+#: the command modules, in the order of the help text
+MODULES = ("process", "validate", "simulation", "catalog", "compare", "dashboard", "bench")
+#: command name -> (module, function name): function(args) -> exit code
+_COMMANDS = {
+    "process": ("process", "run_process"),
+    "validate": ("validate", "run_validate"),
+    "report": ("validate", "run_report"),
+    "catalog": ("catalog", "run_catalog"),
+    "reprocess": ("catalog", "run_reprocess"),
+    "compare": ("compare", "run_compare"),
+    "dashboard": ("dashboard", "run_dashboard"),
+    "bench": ("bench", "run_bench"),
+    "simulation": ("simulation", "run_simulation"),
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _module(name):
+    return import_module(f".{name}", __name__)
+
+
+class _Commands(dict):
+    """command name -> function(args) -> exit code; a command's module is imported when it is looked up."""
+
+    def __missing__(self, name):
+        module, function = _COMMANDS[name]
+        self[name] = getattr(_module(module), function)
+        return self[name]
+
+    def __iter__(self):
+        return iter(_COMMANDS)
+
+    def __len__(self):
+        return len(_COMMANDS)
+
+    def __contains__(self, name):
+        return name in _COMMANDS
+
+    def keys(self):
+        return _COMMANDS.keys()
+
+    def items(self):
+        return [(name, self[name]) for name in _COMMANDS]
+
+    def values(self):
+        return [self[name] for name in _COMMANDS]
+
+
+#: command name -> function(args) -> exit code
+COMMANDS = _Commands()
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser; with ``command`` (a known command name) only that command's module is
+    imported and its subcommands added, so ``labkit process ...`` does not import the other commands."""
     parser = argparse.ArgumentParser(
         prog="labkit",
         description="Proppant-conductivity lab data (API RP 19D / ISO 13503-5): ingest logs, reduce them to "
@@ -44,8 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="store_true", help="print the labkit version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for module in (process, validate, simulation, catalog, compare, dashboard, bench):
-        module.add_parsers(sub)
+    modules = (_COMMANDS[command][0],) if command in _COMMANDS else MODULES
+    for name in modules:
+        _module(name).add_parsers(sub)
     return parser
 
 
@@ -53,7 +94,8 @@ _build_parser = build_parser  # earlier name
 
 
 def main(argv=None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv[0] if argv else None)
     args = parser.parse_args(argv)
     if args.version:
         from .. import __version__

@@ -94,16 +94,16 @@ def _hms_strict(arr):
     offsets = offsets.astype(np.int64)
     data = np.frombuffer(data_buf, dtype=np.uint8)
     classes = _BYTE_CLASS[data[offsets[0]: offsets[-1]]]
-    counts = np.bincount(classes, minlength=4)
-    if counts[1] != 2 * n or counts[3] or counts[2] > n:
-        return None
     colon = np.flatnonzero(classes == 1) + offsets[0]
+    n_dots = int(np.count_nonzero(classes == 2))
+    if colon.size != 2 * n or n_dots > n or np.count_nonzero(classes == 3):
+        return None
     start, stop, c1, c2 = offsets[:-1], offsets[1:], colon[0::2], colon[1::2]
     if not ((c1 > start).all() and (c1 - start <= 9).all() and (c2 == c1 + 3).all() and (stop >= c2 + 3).all()):
         return None
     minutes = (data[c1 + 1].astype(np.int64) - 48) * 10 + data[c1 + 2] - 48
     whole = (data[c2 + 1].astype(np.int64) - 48) * 10 + data[c2 + 2] - 48
-    if counts[2] == 0:
+    if n_dots == 0:
         if (stop != c2 + 3).any():
             return None
         seconds = whole.astype(float)
