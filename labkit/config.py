@@ -103,8 +103,80 @@ def load_schema(name: str) -> dict:
     return json.loads((resources.files("labkit.schemas") / name).read_text(encoding="utf-8"))
 
 
+def cache_dir() -> Path | None:
+    """labkit's cache folder: ``$LABKIT_CACHE_DIR``, else ``$XDG_CACHE_HOME/labkit`` (``~/.cache/labkit``);
+    None when ``LABKIT_CACHE_DIR`` is ``0`` (no cache)."""
+    import os
+
+    text = os.environ.get("LABKIT_CACHE_DIR", "").strip()
+    if text == "0":
+        return None
+    if text:
+        return Path(text)
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "labkit"
+
+
+def _validated_marker(data, schema_name: str) -> Path | None:
+    """The cache file that records that this very ``data`` follows this very schema (or None: no cache).
+
+    The key is the sha256 of labkit's version, the installed jsonschema (its location and the
+    modification time of its ``__init__``: a new version is a new key, without the ~40 ms of
+    reading package metadata), the schema's text and ``data`` written out with the type of every
+    value, so any change to one of them is a new key.
+    """
+    import importlib.util
+    import os
+
+    from . import __version__
+
+    folder = cache_dir()
+    if folder is None:
+        return None
+    spec = importlib.util.find_spec("jsonschema")
+    if spec is None or not spec.origin:
+        return None
+    jsonschema_version = f"{spec.origin}@{os.stat(spec.origin).st_mtime_ns}"
+    text = json.dumps(data, sort_keys=True, default=lambda o: f"<{type(o).__name__}>{o!r}")
+    typed = json.dumps(_typed(data), sort_keys=True)
+    key = hashlib.sha256("\0".join((__version__, jsonschema_version, schema_name,
+                                     (resources.files("labkit.schemas") / schema_name).read_text(encoding="utf-8"),
+                                     text, typed)).encode("utf-8")).hexdigest()
+    return folder / "valid" / key
+
+
+def _typed(value):
+    """``value`` with every leaf replaced by its type name (1 and 1.0, True and 1 then differ in the key)."""
+    if isinstance(value, dict):
+        return {str(k): _typed(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_typed(v) for v in value]
+    return type(value).__name__
+
+
 def validate_against_schema(data, schema_name: str, source="configuration"):
-    """Validate ``data``; raise :class:`ConfigError` naming the file and the field path."""
+    """Validate ``data``; raise :class:`ConfigError` naming the file and the field path.
+
+    A document found valid is remembered in :func:`cache_dir` (an empty file named by the hash of
+    the document, the schema and the versions), so the same configuration is not validated again
+    by every run of a batch (importing jsonschema alone costs ~0.05 s a process); a cache that
+    cannot be read or written is simply not used.
+    """
+    try:
+        marker = _validated_marker(data, schema_name)
+    except (OSError, TypeError, ValueError):
+        marker = None
+    if marker is not None and marker.is_file():
+        return
+    _validate(data, schema_name, source)
+    if marker is not None:
+        try:
+            marker.parent.mkdir(parents=True, exist_ok=True)
+            marker.touch()
+        except OSError:
+            return
+
+
+def _validate(data, schema_name: str, source):
     import jsonschema
 
     schema = load_schema(schema_name)

@@ -224,12 +224,12 @@ def _write_outputs(result, meta, config, out, compress, records_writer=None):
         records_writer.finish(records)
     else:
         write_netcdf(records, out / "records.nc", compress=compress)
-    write_csv(result.stages, out / "stages.csv")
+    write_csv(result.stages, out / "stages.csv", sync=False)  # derived outputs: no fsync (as records.nc)
     qc = dict(result.qc)
     qc.update(source=meta["source"], source_sha256=meta["sha256"], labkit_version=__version__,
               config_hash=config.hash(), skipped_rows=meta.get("skipped_rows", []),
               ingest_warnings=meta.get("warnings", []))
-    atomic_write_text(out / "qc.json", json.dumps(_clean(qc), indent=2, default=_json_default) + "\n")
+    atomic_write_text(out / "qc.json", json.dumps(_clean(qc), indent=2, default=_json_default) + "\n", sync=False)
     run_info = {
         "source": meta["source"], "sha256": meta["sha256"], "row_count": meta["row_count"],
         "labkit_version": __version__, "config": config.to_dict(), "config_hash": config.hash(),
@@ -238,7 +238,8 @@ def _write_outputs(result, meta, config, out, compress, records_writer=None):
             "encoding", "delimiter", "decimal", "header_line", "time_format", "columns", "warnings", "preamble")
             if k in meta},
     }
-    atomic_write_text(out / "run.json", json.dumps(_clean(run_info), indent=2, default=_json_default) + "\n")
+    atomic_write_text(out / "run.json", json.dumps(_clean(run_info), indent=2, default=_json_default) + "\n",
+                      sync=False)
 
 
 def load_outputs(out_dir):

@@ -10,6 +10,16 @@ ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "sample_data"
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _private_cache_dir(tmp_path_factory):
+    """labkit's cache (validated configurations) in a folder of the test session, not the user's home;
+    subprocesses (the CLI, the dashboard) inherit it."""
+    import os
+
+    os.environ["LABKIT_CACHE_DIR"] = str(tmp_path_factory.mktemp("labkit-cache"))
+    yield
+
+
 @pytest.fixture
 def sample_dir():
     return SAMPLE

@@ -203,3 +203,40 @@ def test_load_outputs_reads_back_what_process_file_wrote(sample_dir, tmp_path):
 
     with pytest.raises(RunDataError, match="missing qc.json"):
         load_outputs(out)
+
+
+def test_a_valid_configuration_is_validated_once_then_remembered(sample_dir, tmp_path, monkeypatch):
+    import labkit.config as config
+    from labkit.errors import ConfigError
+
+    monkeypatch.setenv("LABKIT_CACHE_DIR", str(tmp_path / "cache"))
+    config.load_config(sample_dir / "synthetic_run.toml")  # validated with jsonschema, then remembered
+    assert len(list((tmp_path / "cache" / "valid").iterdir())) == 1
+    validate = config._validate
+    calls = []
+    monkeypatch.setattr(config, "_validate", lambda *a: (calls.append(a), validate(*a)))
+    config.load_config(sample_dir / "synthetic_run.toml")  # the same document: not validated again
+    assert calls == []
+    changed = tmp_path / "changed.toml"
+    changed.write_text((sample_dir / "synthetic_run.toml").read_text() + "\n[qc]\nramp_rate_tolerance_percent = 20\n")
+    config.load_config(changed)  # a different document is validated
+    assert len(calls) == 1
+    bad = {"fluid": {"viscosity_method": "nonsense"}}
+    for _ in range(2):  # an invalid document is never remembered
+        with pytest.raises(ConfigError, match="viscosity_method"):
+            config.validate_against_schema(bad, "run_config.schema.json")
+    assert len(calls) == 3
+    assert len(list((tmp_path / "cache" / "valid").iterdir())) == 2  # the two valid documents
+    assert config.validate_against_schema({"fluid": {"salinity_wt_percent": 2}}, "run_config.schema.json") is None
+    with pytest.raises(ConfigError):  # 2 (an int) was valid; "2" (a string) is another document, and invalid
+        config.validate_against_schema({"fluid": {"salinity_wt_percent": "2"}}, "run_config.schema.json")
+
+
+def test_the_validation_cache_can_be_switched_off(sample_dir, tmp_path, monkeypatch):
+    from labkit.config import cache_dir, load_config
+
+    monkeypatch.setenv("LABKIT_CACHE_DIR", "0")
+    assert cache_dir() is None
+    load_config(sample_dir / "synthetic_run.toml")
+    monkeypatch.setenv("LABKIT_CACHE_DIR", str(tmp_path / "c"))
+    assert cache_dir() == tmp_path / "c"

@@ -57,10 +57,9 @@ def run_process(args) -> int:
 
     from ..config import load_config
     from ..io import IngestWarning
-    from ..display import format_stage_table, plural
     from ..pipeline import process_file
 
-    units = units_of(args)
+    units = None if args.quiet else units_of(args)  # the display settings matter only for the table
     config = load_config(args.config)
     if args.uncertainty:
         config = config.override("uncertainty", "method", args.uncertainty)
@@ -82,6 +81,7 @@ def run_process(args) -> int:
         lines = ", ".join(str(s["line"]) for s in skipped[:20]) + (" ..." if len(skipped) > 20 else "")
         print(f"labkit: skipped {len(skipped)} bad row(s) at line(s) {lines}", file=sys.stderr)
     if not args.quiet:
+        from ..display import format_stage_table, plural
         from ..report import synthetic_note
 
         note = synthetic_note(meta)

@@ -44,24 +44,29 @@ def _commit(tmp: str, path: Path) -> None:
     os.replace(tmp, path)
 
 
-def atomic_write_bytes(path, data: bytes):
-    """Write ``data`` to ``path`` through a temporary file and a rename (umask permissions)."""
+def atomic_write_bytes(path, data: bytes, sync: bool = True):
+    """Write ``data`` to ``path`` through a temporary file and a rename (umask permissions).
+
+    ``sync`` flushes the data to disk before the rename (fsync); outputs that can be derived again
+    (a processed run's files, like records.nc) skip it: a few ms a file.
+    """
     path = Path(path)
     tmp = _temporary(path)
     try:
         with open(tmp, "wb") as fh:
             fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
+            if sync:
+                fh.flush()
+                os.fsync(fh.fileno())
         _commit(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
 
 
-def atomic_write_text(path, text: str):
-    """Write ``text`` as UTF-8 through a temporary file and a rename."""
-    atomic_write_bytes(path, text.encode("utf-8"))
+def atomic_write_text(path, text: str, sync: bool = True):
+    """Write ``text`` as UTF-8 through a temporary file and a rename (see :func:`atomic_write_bytes`)."""
+    atomic_write_bytes(path, text.encode("utf-8"), sync)
 
 
 def _nc_attr(value):
@@ -273,6 +278,6 @@ def csv_text(frame, float_format="%.6g") -> str:
     return safe.to_csv(index=False, float_format=float_format, lineterminator="\n")
 
 
-def write_csv(frame, path, float_format="%.6g"):
+def write_csv(frame, path, float_format="%.6g", sync: bool = True):
     """Write a DataFrame as CSV atomically, neutralising formula-like text cells."""
-    atomic_write_text(path, csv_text(frame, float_format))
+    atomic_write_text(path, csv_text(frame, float_format), sync)
