@@ -107,7 +107,10 @@ def stress_rate(t, s, window, threshold):
     info = {"noise_pa": sigma, "window_s": float(window), "method": "two-sample"}
     if np.sqrt(2.0) * sigma / window * RATE_NOISE_MARGIN <= threshold or not dt > 0:
         return _centred_rate(t, s, window), info
-    wide = (12.0 * sigma**2 * dt * RATE_NOISE_MARGIN**2 / threshold**2) ** (1.0 / 3.0)
+    try:
+        wide = (12.0 * sigma**2 * dt * RATE_NOISE_MARGIN**2 / threshold**2) ** (1.0 / 3.0)
+    except OverflowError:  # sigma^2 beyond the float range (a hostile log): the same, factored
+        wide = (12.0 * dt) ** (1.0 / 3.0) * (sigma * RATE_NOISE_MARGIN / threshold) ** (2.0 / 3.0)
     info.update(method="least-squares", window_s=float(max(window, wide)))
     return _window_slope(t, s, info["window_s"]), info
 
