@@ -129,3 +129,13 @@ def test_two_sample_rate_is_kept_on_quiet_logs():
     i = int(np.searchsorted(t, 1800.0))
     # centred at the corner: half the window on the ramp -> (150 s x 100 Pa/s) / 300 s
     assert rate[i] == pytest.approx(50.0)
+
+
+def test_a_stress_noise_beyond_the_float_range_does_not_overflow():
+    # found by tests/hostile/test_reduction_invariants.py: two records at -1e308 Pa make sigma^2 overflow
+    from labkit.reduction.stages import stress_rate
+
+    t = np.arange(8) * 10.0
+    s = np.array([8.27330771e6, 8.27330940e6, 8.27330818e6, 8.27350875e6, -1e308, 8.27330696e6, -1e308, 8.27330526e6])
+    rate, info = stress_rate(t, s, 300.0, 2298.25)
+    assert info["method"] == "least-squares" and np.isfinite(info["window_s"]) and rate.shape == t.shape
