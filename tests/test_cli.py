@@ -240,3 +240,18 @@ def test_the_validation_cache_can_be_switched_off(sample_dir, tmp_path, monkeypa
     load_config(sample_dir / "synthetic_run.toml")
     monkeypatch.setenv("LABKIT_CACHE_DIR", str(tmp_path / "c"))
     assert cache_dir() == tmp_path / "c"
+
+
+@pytest.mark.parametrize("env,expected", [({}, "True"), ({"LABKIT_TUNE_MALLOC": "0"}, "False"),
+                                          ({"MALLOC_MMAP_THRESHOLD_": "65536"}, "False")])
+def test_the_allocator_tuning_is_applied_unless_switched_off_or_set_by_the_user(env, expected):
+    import os
+    import platform
+
+    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+        pytest.skip("glibc only")
+    code = "from labkit._allocator import tune_allocator; print(tune_allocator())"
+    clean = {k: v for k, v in os.environ.items() if not k.startswith(("MALLOC_", "LABKIT_TUNE"))}
+    out = subprocess.run([sys.executable, "-c", code], env={**clean, **env}, capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == expected

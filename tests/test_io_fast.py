@@ -77,6 +77,7 @@ def test_many_small_chunks_and_a_low_row_estimate_give_the_same_dataset(sample_d
     semi = read_log(semicolon_iso_log(tmp_path / "semi.csv"))
     monkeypatch.setattr(text, "CHUNK_ROWS", 777)
     monkeypatch.setattr(text, "ONE_PIECE_ROWS", 0)
+    monkeypatch.setattr(reader.Source, "parser_path", lambda self, encoding: None)  # the stream, in chunks
     monkeypatch.setattr(reader, "_row_estimate", lambda src, offset: 10)  # forces the arrays to grow
     assert_same(read_log(sample_dir / "synthetic_run.tsv.gz"), whole, rtol=0)
     assert_same(read_log(tmp_path / "semi.csv"), semi, rtol=0)

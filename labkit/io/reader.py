@@ -117,13 +117,16 @@ def _parse(src, layout, columns, kind, label, offset, skip_bad_rows):
     enc = "utf-8" if layout.encoding == "utf-8-sig" else layout.encoding
     if not skip_bad_rows:
         rows = _row_estimate(src, offset)
+        # by path (pandas' parallel reader, one piece) up to ONE_PIECE_ROWS; beyond, streamed in chunks of
+        # rows: at 9M records one piece by path was slower (6.9 against 5.7 s) and peaked at 3.3 GB, 1.6x the
+        # read-only baseline (pandas gathers its threads' pieces into new columns), chunks at 2.0 GB
         path = src.parser_path(enc) if rows <= ONE_PIECE_ROWS else None
         if path is None:
             parsed, suspects = read_fast(src.body_stream(offset), layout, columns, kind, label, enc, rows)
-        else:  # pandas reads the file itself (in parallel) while a thread hashes it
+        else:  # pandas reads the file itself (in parallel, in one piece) while a thread hashes it
             hashing = src.finish_in_background()
             try:
-                parsed, suspects = read_fast(path, layout, columns, kind, label, enc, rows)
+                parsed, suspects = read_fast(path, layout, columns, kind, label, enc, rows, one_piece=True)
             finally:
                 hashing.join()
             if not src.same_file():

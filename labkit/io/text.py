@@ -157,11 +157,13 @@ def _blank_rows(chunk, first) -> np.ndarray:
     return blank
 
 
-def read_fast(stream, layout, columns, time_kind, label, encoding, capacity=CHUNK_ROWS):
+def read_fast(stream, layout, columns, time_kind, label, encoding, capacity=CHUNK_ROWS, one_piece=None):
     """The body through pandas' C parser in chunks, or ``(None, first_suspect_line)`` to diagnose.
 
     ``stream``: a binary stream positioned at the body, or the path of a plain UTF-8 file
-    (see :func:`_chunks`).
+    (see :func:`_chunks`).  ``one_piece``: parse it in one piece (default: when ``capacity``,
+    the estimated row count, is at most :data:`ONE_PIECE_ROWS`); a path is always read in one
+    piece, by pandas' parallel reader, whose peak memory is that of the numbers it returns.
 
     Returns ``(Parsed, suspects)``: ``suspects`` are lines whose last cell came back missing,
     which may be short rows (the C parser fills them with NaN); the caller checks them.
@@ -172,7 +174,7 @@ def read_fast(stream, layout, columns, time_kind, label, encoding, capacity=CHUN
     parts, suspects, offset = _Parts(columns, time_kind, capacity), [], 0
     first, last = f"c{columns[0].index}", f"c{columns[-1].index}"
     try:
-        one_piece = capacity <= ONE_PIECE_ROWS
+        one_piece = capacity <= ONE_PIECE_ROWS if one_piece is None else one_piece
         for chunk in _chunks(stream, layout, columns, time_kind, encoding, one_piece):
             # rows with one field more than the header come back with an implicit index
             if not isinstance(chunk.index, pd.RangeIndex) or chunk.index.start != offset:

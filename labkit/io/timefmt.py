@@ -53,10 +53,23 @@ def _hms_combine(hms, strings, label, column, line_numbers) -> np.ndarray:
 
 
 _DIGIT_POWERS = 10.0 ** np.arange(16)
+_INT_POWERS = 10 ** np.arange(16, dtype=np.int64)
+
+
+class _NotStrict(Exception):
+    """A byte that is not where the strict form wants it (the general parser decides)."""
+
+
+def _digit(data, at):
+    """The digits ``data[at]`` (int64); raises :class:`_NotStrict` unless every one is 0-9."""
+    d = data[at] - np.uint8(48)  # uint8: anything below '0' wraps above 9
+    if d.size and int(d.max()) > 9:
+        raise _NotStrict
+    return d.astype(np.int64)
 
 
 def _digits_value(data, start, stop):
-    """The integers written in ``data[start:stop]`` (ASCII digits; runs of at most 9 digits)."""
+    """The integers written in ``data[start:stop]`` (ASCII digits, checked; runs of at most 9 digits)."""
     width = stop - start
     value = np.zeros(start.size, dtype=np.int64)
     if width.size == 0:
@@ -64,26 +77,23 @@ def _digits_value(data, start, stop):
     shortest, longest = int(width.min()), int(width.max())
     for j in range(longest):  # the j-th digit from the right; only runs that long have one
         if j < shortest:
-            value += (data[stop - 1 - j].astype(np.int64) - 48) * 10 ** j
+            value += _digit(data, stop - 1 - j) * _INT_POWERS[j]
         else:
             has = width > j
-            value[has] += (data[stop[has] - 1 - j].astype(np.int64) - 48) * 10 ** j
+            value[has] += _digit(data, stop[has] - 1 - j) * _INT_POWERS[j]
     return value
 
 
-#: byte classes for :func:`_hms_strict`: 0 a digit, 1 a colon, 2 a decimal point, 3 anything else
-_BYTE_CLASS = np.full(256, 3, dtype=np.uint8)
-_BYTE_CLASS[48:58], _BYTE_CLASS[58], _BYTE_CLASS[46] = 0, 1, 2
-
-
 def _hms_strict(arr):
-    """Seconds of a pyarrow string array in the strict form ``H:MM:SS[.f]`` (decimal point), or None.
+    """Hours, minutes and seconds of a pyarrow string array in the strict form ``H:MM:SS[.f]``, or None.
 
     Works on the array's bytes with numpy: every string must be digits with exactly two
     colons, two-digit minutes and seconds, at most 9 digits of hours and 9 of a fraction,
     no blanks, no nulls.  Anything else (``1:2:3``, a comma, spaces) returns None and the
     general path (:func:`_hms_arrow`) decides, so the result is always what it would give:
     the seconds' fraction is parsed exactly as an integer over a power of ten (one rounding).
+    Every byte is checked once: the colons and points by position, the rest as digits of
+    their field.  Temporaries are a byte per character or an integer per record.
     """
     n = len(arr)
     if arr.null_count or n == 0:
@@ -93,30 +103,46 @@ def _hms_strict(arr):
     offsets = np.frombuffer(off_buf, dtype=np.int64 if wide else np.int32)[arr.offset: arr.offset + n + 1]
     offsets = offsets.astype(np.int64)
     data = np.frombuffer(data_buf, dtype=np.uint8)
-    classes = _BYTE_CLASS[data[offsets[0]: offsets[-1]]]
-    colon = np.flatnonzero(classes == 1) + offsets[0]
-    n_dots = int(np.count_nonzero(classes == 2))
-    if colon.size != 2 * n or n_dots > n or np.count_nonzero(classes == 3):
+    body = data[offsets[0]: offsets[-1]]
+    colon = np.flatnonzero(body == 58)
+    n_dots = int(np.count_nonzero(body == 46))
+    if colon.size != 2 * n or n_dots > n:
         return None
+    colon += offsets[0]
     start, stop, c1, c2 = offsets[:-1], offsets[1:], colon[0::2], colon[1::2]
     if not ((c1 > start).all() and (c1 - start <= 9).all() and (c2 == c1 + 3).all() and (stop >= c2 + 3).all()):
         return None
-    minutes = (data[c1 + 1].astype(np.int64) - 48) * 10 + data[c1 + 2] - 48
-    whole = (data[c2 + 1].astype(np.int64) - 48) * 10 + data[c2 + 2] - 48
-    if n_dots == 0:
-        if (stop != c2 + 3).any():
-            return None
-        seconds = whole.astype(float)
-    else:
-        has_dot = stop > c2 + 3
-        dot = np.flatnonzero(classes == 2) + offsets[0]
-        if dot.size != int(has_dot.sum()) or not (dot == (c2 + 3)[has_dot]).all() or (stop - c2 - 4 > 9).any():
-            return None
-        frac_width = np.where(has_dot, stop - c2 - 4, 0)
-        fraction = _digits_value(data, c2 + 4, np.where(has_dot, stop, c2 + 4))
-        seconds = (whole * 10 ** frac_width + fraction) / _DIGIT_POWERS[frac_width]
-    hours = _digits_value(data, start, c1)
-    return np.column_stack([hours.astype(float), minutes.astype(float), seconds])
+    try:
+        minutes = _digit(data, c1 + 1) * 10 + _digit(data, c1 + 2)
+        whole = _digit(data, c2 + 1) * 10 + _digit(data, c2 + 2)
+        if n_dots == 0:
+            if (stop != c2 + 3).any():
+                return None
+            seconds = whole.astype(float)
+        else:
+            has_dot = stop > c2 + 3
+            if int(np.count_nonzero(has_dot)) != n_dots:
+                return None
+            at = c2[has_dot] + 3
+            if not (data[at] == 46).all():  # each point right after the seconds (and no other point)
+                return None
+            frac_width = np.where(has_dot, stop - c2 - 4, 0)
+            if int(frac_width.max()) > 9:
+                return None
+            fraction = _digits_value(data, c2 + 4, np.where(has_dot, stop, c2 + 4))
+            seconds = (whole * _INT_POWERS[frac_width] + fraction) / _DIGIT_POWERS[frac_width]
+        hours = _digits_value(data, start, c1)
+    except _NotStrict:
+        return None
+    return hours.astype(float), minutes.astype(float), seconds
+
+
+def _hms_combine3(hours, minutes, seconds, strings, label, column, line_numbers) -> np.ndarray:
+    """:func:`_hms_combine` on three arrays (the same arithmetic, no (n, 3) copy)."""
+    over = (minutes >= 60) | (seconds >= 60)
+    if over.any():
+        return _hms_combine(np.column_stack([hours, minutes, seconds]), strings, label, column, line_numbers)
+    return hours * 3600.0 + minutes * 60.0 + seconds
 
 
 def _hms_arrow(arr, label, column, line_numbers) -> np.ndarray:
@@ -158,7 +184,7 @@ def hms_to_seconds(values, label, column, line_numbers) -> np.ndarray:
     if arrow is not None:
         hms = _hms_strict(arrow)
         if hms is not None:
-            return _hms_combine(hms, arrow, label, column, line_numbers)
+            return _hms_combine3(*hms, arrow, label, column, line_numbers)
         return _hms_arrow(arrow, label, column, line_numbers)
     return hms_reference(list(values), label, column, line_numbers)
 
