@@ -6,8 +6,10 @@ records).  glibc serves blocks above its mmap threshold (at most 32 MB by defaul
 again: on this project's 2-core VMs about a tenth of a second per 72 MB array.  Raising the
 threshold (and the trim threshold) keeps freed blocks in the heap for the next temporary:
 measured at 9M records, read 6.8 -> 5.7 s and reduction 5.3 -> 4.4 s, peak RSS +3.5 %
-(benchmarks/RESULTS.md).  Applied by ``labkit.cli.main`` for the commands that reduce logs;
-the library itself never changes its host process's allocator.
+(benchmarks/RESULTS.md).  For smaller logs it does not pay: at 900k records it was slower and its
+peak RSS 37 % higher (freed blocks stay in the heap).  So ``labkit process`` applies it only to a
+log of more than :data:`LARGE_LOG_BYTES` (:func:`tune_for_log`); the library itself never
+changes its host process's allocator.
 """
 from __future__ import annotations
 
@@ -18,6 +20,27 @@ import sys
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
 #: blocks up to this size come from the heap and are reused (1 GiB: mallopt takes an int)
 HEAP_BLOCKS = 1 << 30
+
+
+#: logs above this size (text; a gzip file counts 3x) are large enough for :func:`tune_allocator`
+#: (~1.5M records of a 14-column log, where the reader switches from one piece to chunks)
+LARGE_LOG_BYTES = 150_000_000
+
+
+def tune_for_log(path) -> bool:
+    """:func:`tune_allocator` when the log at ``path`` is larger than :data:`LARGE_LOG_BYTES`."""
+    import stat
+
+    try:
+        info = os.stat(path)
+        if not stat.S_ISREG(info.st_mode):  # a FIFO or device: never opened here (it could block)
+            return False
+        size = info.st_size
+        with open(path, "rb") as fh:
+            gzipped = fh.read(2) == b"\x1f\x8b"
+    except OSError:  # the reader will name the problem
+        return False
+    return (3 * size if gzipped else size) > LARGE_LOG_BYTES and tune_allocator()
 
 
 def tune_allocator() -> bool:

@@ -255,3 +255,21 @@ def test_the_allocator_tuning_is_applied_unless_switched_off_or_set_by_the_user(
     out = subprocess.run([sys.executable, "-c", code], env={**clean, **env}, capture_output=True, text=True,
                          check=True).stdout.strip()
     assert out == expected
+
+
+def test_labkit_process_tunes_the_allocator_only_for_a_large_log(tmp_path, sample_dir):
+    import os
+    import platform
+
+    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+        pytest.skip("glibc only")
+    big = tmp_path / "big.tsv"
+    with open(big, "wb") as fh:  # sparse: 200 MB of size, no disk
+        fh.truncate(200_000_000)
+    code = ("import sys; from labkit._allocator import tune_for_log; "
+            "print([tune_for_log(p) for p in sys.argv[1:]])")
+    clean = {k: v for k, v in os.environ.items() if not k.startswith(("MALLOC_", "LABKIT_TUNE"))}
+    out = subprocess.run([sys.executable, "-c", code, str(sample_dir / "table7_lab_export.txt"),
+                          str(sample_dir / "synthetic_run.tsv.gz"), str(big), str(tmp_path)],
+                         env=clean, capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "[False, False, True, False]"  # small text, small gzip, 200 MB, a folder

@@ -69,8 +69,7 @@ class _Commands(dict):
 
 #: command name -> function(args) -> exit code
 COMMANDS = _Commands()
-#: one-shot commands that reduce whole logs: glibc keeps large freed blocks for reuse (labkit._allocator)
-_TUNED = ("process", "reprocess", "validate", "report", "compare", "bench")
+
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
@@ -109,10 +108,6 @@ def main(argv=None) -> int:
         return 0
     from ..errors import LabkitError
 
-    if args.command in _TUNED:
-        from .._allocator import tune_allocator
-
-        tune_allocator()
     try:
         return COMMANDS[args.command](args)
     except LabkitError as exc:

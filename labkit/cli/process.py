@@ -55,9 +55,12 @@ def run_process(args) -> int:
             raise IngestError("--max-decompressed-mb must be a positive size in MB", found=args.max_decompressed_mb)
         os.environ["LABKIT_MAX_DECOMPRESSED_MB"] = repr(args.max_decompressed_mb)
 
+    from .._allocator import tune_for_log
     from ..config import load_config
     from ..io import IngestWarning
     from ..pipeline import process_file
+
+    tune_for_log(args.log)
 
     units = None if args.quiet else units_of(args)  # the display settings matter only for the table
     config = load_config(args.config)
