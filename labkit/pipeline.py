@@ -186,7 +186,7 @@ class _RecordsWriter:
     a failure to start (the folder went away) is a :class:`StorageError` naming the folder."""
 
     def __init__(self, out, compress):
-        from .io.writers import BackgroundNetcdf
+        from .io import BackgroundNetcdf
 
         self.out, self.writer = out, BackgroundNetcdf(out / "records.nc", compress)
 

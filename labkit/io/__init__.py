@@ -49,7 +49,7 @@ from .channels import SI_UNITS, load_channels, load_column_map, normalise_name, 
 from .layout import MISSING_VALUES, Layout
 from .reader import IngestWarning, read_log
 from .writers import (
-    NETCDF_LOCK, atomic_write_bytes, atomic_write_text, csv_text, load_netcdf, neutralise_cell, write_csv,
+    NETCDF_LOCK, BackgroundNetcdf, atomic_write_bytes, atomic_write_text, csv_text, load_netcdf, neutralise_cell, write_csv,
     write_netcdf,
 )
 
@@ -64,6 +64,7 @@ __all__ = [
     "parse_header_cell",
     "normalise_name",
     "write_netcdf",
+    "BackgroundNetcdf",
     "load_netcdf",
     "NETCDF_LOCK",
     "write_csv",
