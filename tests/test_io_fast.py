@@ -356,3 +356,29 @@ def test_a_reduction_error_after_the_records_write_began_leaves_no_file(sample_d
     with pytest.raises(ReductionError, match="broken on purpose"):
         process_file(sample_dir / "table7_lab_export.txt", config=sample_dir / "table7_run.toml", out_dir=tmp_path / "o")
     assert not (tmp_path / "o").exists()  # nothing left behind, not even the folder
+
+
+def test_a_gzip_log_is_decompressed_ahead_in_a_thread_that_always_ends(sample_dir, tmp_path):
+    raw = (sample_dir / "synthetic_run.tsv.gz").read_bytes()
+    before = {t.name for t in threading.enumerate()}
+    ds, meta = read_log(sample_dir / "synthetic_run.tsv.gz")
+    assert meta["sha256"] == hashlib.sha256(raw).hexdigest() and meta["row_count"] > 80_000
+    damaged = tmp_path / "cut.tsv.gz"
+    damaged.write_bytes(raw[: len(raw) // 2])  # cut in the middle: the error comes from the thread
+    with pytest.raises(IngestError, match="damaged gzip file"):
+        read_log(damaged)
+    with pytest.raises(IngestError, match="expands to more than 1 MB"):
+        read_log(sample_dir / "synthetic_run.tsv.gz", max_decompressed_mb=1)
+    assert "labkit-prefetch" not in {t.name for t in threading.enumerate()} - before
+
+
+def test_prefetch_stops_when_the_reader_gives_up(tmp_path):
+    import io as _io
+
+    from labkit.io.source import _Prefetch
+
+    inner = _io.BytesIO(b"x" * (40 << 20))  # more than the queue holds: the thread waits on it
+    pre = _Prefetch(inner, depth=2)
+    assert pre.read(10) == b"x" * 10
+    pre.stop()  # returns: the thread saw the stop while waiting
+    assert not pre._thread.is_alive()

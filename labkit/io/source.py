@@ -126,6 +126,70 @@ class _Replay(io.RawIOBase):
         return self._inner.readinto(buf) if self._inner is not None else 0
 
 
+class _Prefetch(io.RawIOBase):
+    """Reads ``inner`` in a thread, a few blocks ahead of the parser (a gzip log: zlib and sha256
+    release the GIL, so decompressing overlaps with parsing on a second core).
+
+    At most ``depth`` blocks wait in the queue (bounded memory); an error in the thread (a
+    damaged gzip file, the decompressed-size cap) is raised by the read that reaches it, in order.
+    :meth:`stop` ends the thread early (the parser gave up; the Source is closed).
+    """
+
+    def __init__(self, inner, depth=4):
+        import queue
+        import threading
+
+        self._inner, self._queue, self._stopping = inner, queue.Queue(depth), threading.Event()
+        self._buf, self._pos, self._done = b"", 0, False
+        self._thread = threading.Thread(target=self._produce, name="labkit-prefetch", daemon=True)
+        self._thread.start()
+
+    def readable(self):
+        return True
+
+    def _put(self, item):
+        import queue
+
+        while not self._stopping.is_set():
+            try:
+                self._queue.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def _produce(self):
+        try:
+            while not self._stopping.is_set():
+                block = self._inner.read(BLOCK)
+                if not self._put(block) or not block:
+                    return
+        except BaseException as exc:  # handed to the reader, in order
+            self._put(exc)
+
+    def readinto(self, buf):
+        while self._pos >= len(self._buf):
+            if self._done:
+                return 0
+            item = self._queue.get()
+            if isinstance(item, BaseException):
+                self._done = True
+                raise item
+            if not item:
+                self._done = True
+                self._thread.join()
+                return 0
+            self._buf, self._pos = item, 0
+        n = min(len(buf), len(self._buf) - self._pos)
+        buf[:n] = self._buf[self._pos:self._pos + n]
+        self._pos += n
+        return n
+
+    def stop(self):
+        self._stopping.set()
+        self._thread.join()
+
+
 def _open_file(path: Path):
     """A regular file opened for reading (no folder, device, FIFO or socket)."""
     try:
@@ -161,6 +225,7 @@ class Source:
         self.gzip = magic == b"\x1f\x8b"
         self._plain = _Gunzip(self._raw_stream, limits.decompressed_bytes, label) if self.gzip else self._raw_stream
         self.head, self._rest, self._eof = b"", b"", False
+        self._prefetch = None
 
     def _peek_raw(self, n) -> bytes:
         first = self._raw.read(n) or b""
@@ -204,8 +269,14 @@ class Source:
         return b"".join(chunks)
 
     def body_stream(self, offset: int):
-        """A binary stream from byte ``offset`` of the head to the end of the file."""
-        return io.BufferedReader(_Replay(self.head[offset:] + self._rest, None if self._eof else self._plain), BLOCK)
+        """A binary stream from byte ``offset`` of the head to the end of the file (a gzip log's
+        decompressed in a thread ahead of the reader: :class:`_Prefetch`)."""
+        rest = None
+        if not self._eof:
+            rest = self._plain
+            if self.gzip:
+                rest = self._prefetch = _Prefetch(self._plain)
+        return io.BufferedReader(_Replay(self.head[offset:] + self._rest, rest), BLOCK)
 
     def plain_size(self) -> int | None:
         """The size of the (decompressed) text, or an estimate: a gzip trailer's ISIZE (modulo 4 GiB)."""
@@ -256,12 +327,19 @@ class Source:
         """A fresh Source on the same input (a second pass: the line-by-line parser)."""
         return Source(self._path, self._data, self.label, self.limits)
 
+    def _stop_prefetch(self):
+        if self._prefetch is not None:
+            self._prefetch.stop()
+            self._prefetch = None
+
     def finish(self) -> tuple[str, int]:
         """sha256 and size of the raw bytes (reads and hashes what is left)."""
+        self._stop_prefetch()
         self._raw.drain()
         return self._raw.sha256.hexdigest(), self._raw.size
 
     def close(self):
+        self._stop_prefetch()
         self._raw.close()
 
 
