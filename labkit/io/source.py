@@ -269,13 +269,11 @@ class Source:
         return b"".join(chunks)
 
     def body_stream(self, offset: int):
-        """A binary stream from byte ``offset`` of the head to the end of the file (a gzip log's
-        decompressed in a thread ahead of the reader: :class:`_Prefetch`)."""
+        """A binary stream from byte ``offset`` of the head to the end of the file, read (hashed,
+        decompressed) in a thread ahead of the parser (:class:`_Prefetch`)."""
         rest = None
         if not self._eof:
-            rest = self._plain
-            if self.gzip:
-                rest = self._prefetch = _Prefetch(self._plain)
+            rest = self._prefetch = _Prefetch(self._plain)
         return io.BufferedReader(_Replay(self.head[offset:] + self._rest, rest), BLOCK)
 
     def plain_size(self) -> int | None:
