@@ -382,3 +382,40 @@ def test_prefetch_stops_when_the_reader_gives_up(tmp_path):
     assert pre.read(10) == b"x" * 10
     pre.stop()  # returns: the thread saw the stop while waiting
     assert not pre._thread.is_alive()
+
+
+iso_parts = st.tuples(st.integers(1990, 2040), st.integers(1, 12), st.integers(1, 28), st.integers(0, 23),
+                      st.integers(0, 59), st.integers(0, 59), st.text("0123456789", max_size=9),
+                      st.sampled_from(["T", " "]))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(iso_parts, min_size=1, max_size=30))
+def test_pyarrow_iso_timestamps_equal_pandas(parts):
+    import pandas as pd
+
+    from labkit.io.timefmt import IsoClock
+
+    strings = [f"{y:04d}-{mo:02d}-{d:02d}{sep}{h:02d}:{mi:02d}:{s:02d}" + (f".{f}" if f else "")
+               for y, mo, d, h, mi, s, f, sep in parts]
+    series, lines = pd.Series(strings, dtype="str"), np.arange(len(strings)) + 2
+    fast, slow = IsoClock("x", "t"), IsoClock("x", "t")
+    assert fast._naive_ns(series) is not None  # pyarrow read them all
+    slow._naive_ns = lambda values: None  # pandas' ISO8601 parser
+    np.testing.assert_array_equal(fast.seconds(series, lines), slow.seconds(series, lines))
+    assert (fast.start_time, fast.tz) == (slow.start_time, slow.tz)
+
+
+def test_naive_then_zoned_timestamps_in_a_later_chunk_are_mixed_timezones():
+    import pandas as pd
+
+    from labkit.io.timefmt import IsoClock
+
+    clock = IsoClock("x", "t")
+    clock.seconds(pd.Series(["2024-03-01T08:00:00", "2024-03-01T08:00:10"], dtype="str"), np.array([2, 3]))
+    with pytest.raises(IngestError, match="mixed timezones"):
+        clock.seconds(pd.Series(["2024-03-01T08:00:20Z"], dtype="str"), np.array([4]))
+    zoned = IsoClock("x", "t")
+    zoned.seconds(pd.Series(["2024-03-01T08:00:00Z"], dtype="str"), np.array([2]))
+    with pytest.raises(IngestError, match="mixed timezones"):
+        zoned.seconds(pd.Series(["2024-03-01T08:00:20"], dtype="str"), np.array([3]))

@@ -226,9 +226,40 @@ class IsoClock:
         return IngestError("timestamps in mixed timezones", file=self.label, line=line, column=self.column,
                            found=found, expected="ISO-8601 timestamps all in one timezone (or all without one)")
 
+    def _naive_ns(self, values):
+        """Nanoseconds of timestamps without a timezone, parsed by pyarrow (~8x faster than
+        pandas), or None: a null, a timezone or anything pyarrow does not read goes to pandas."""
+        arrow = _as_arrow(values)
+        if arrow is None or arrow.null_count or len(arrow) == 0:
+            return None
+        import pyarrow as pa
+        import pyarrow.compute as pc
+
+        try:
+            stamps = pc.cast(arrow, pa.timestamp("ns"))
+        except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
+            return None
+        if stamps.null_count:
+            return None
+        return stamps.cast(pa.int64()).to_numpy(zero_copy_only=False)
+
+    def _from_ns(self, ns, line_numbers) -> np.ndarray:
+        import pandas as pd
+
+        if self.first is None:
+            self.tz, self.start_time, self.first = "None", pd.Timestamp(int(ns[0])).isoformat(), int(ns[0])
+        elif self.tz != "None":
+            raise IngestError("timestamps in mixed timezones", file=self.label, line=int(line_numbers[0]),
+                              column=self.column, found=f"{self.tz} then None",
+                              expected="ISO-8601 timestamps all in one timezone (or all without one)")
+        return (ns - self.first) / 1e9
+
     def seconds(self, values, line_numbers) -> np.ndarray:
         import pandas as pd
 
+        ns = self._naive_ns(values)
+        if ns is not None:
+            return self._from_ns(ns, line_numbers)
         try:
             stamps = pd.to_datetime(pd.Series(values), format="ISO8601")
         except (ValueError, TypeError) as exc:
