@@ -114,8 +114,9 @@ class BackgroundNetcdf:
     has now in a thread; :meth:`finish` adds the rest and the attributes and renames the file into
     place, as :func:`write_netcdf` would have written it (the same variables in the same order).
 
-    The thread holds :data:`NETCDF_LOCK` from start to finish; when the lock is busy (another
-    thread reads or writes netCDF, or the caller holds it) or the Dataset is not flat,
+    The thread holds :data:`NETCDF_LOCK` from start to finish, so the caller must not read or
+    write netCDF in between (it would wait for a lock that waits for it); when the lock is busy
+    (another thread reads or writes netCDF, or the caller holds it) or the Dataset is not flat,
     :meth:`start` does nothing and :meth:`finish` writes the whole file then.  The arrays handed
     over must not change until :meth:`finish` (a variable replaced meanwhile is written again).
     Always call :meth:`finish` or :meth:`abort` (which removes the temporary file).
