@@ -165,6 +165,9 @@ def bench(args, work: Path):
             res = {"baseline": [], "labkit": []}
             for _ in range(args.repeat):
                 res["baseline"].append(run(baseline))
+                # a first processing of the log: replacing the outputs of the repeat before would add the
+                # kernel freeing the old records.nc's pages (~1 s for 1.5 GB at 9M records) to labkit's time
+                shutil.rmtree(out, ignore_errors=True)
                 res["labkit"].append(run(labkit))
             shutil.rmtree(out, ignore_errors=True)
             med = {k: (statistics.median(t for t, _ in v), statistics.median(m for _, m in v)) for k, v in res.items()}

@@ -188,11 +188,17 @@ class _RecordsWriter:
     def __init__(self, out, compress):
         from .io import BackgroundNetcdf
 
-        self.out, self.writer = out, BackgroundNetcdf(out / "records.nc", compress)
+        self.out, self.writer, self.started = out, BackgroundNetcdf(out / "records.nc", compress), False
 
     def start(self, ds):
+        """Called by ``reduce_run`` as its records become final: the first call starts the write,
+        later ones queue the variables added since."""
         try:
-            self.writer.start(ds)
+            if self.started:
+                self.writer.add(ds)
+            else:
+                self.started = True
+                self.writer.start(ds)
         except OSError as exc:
             raise StorageError(f"cannot write the outputs: {exc.strerror or exc}", file=self.out) from None
 

@@ -419,3 +419,149 @@ def test_naive_then_zoned_timestamps_in_a_later_chunk_are_mixed_timezones():
     zoned.seconds(pd.Series(["2024-03-01T08:00:00Z"], dtype="str"), np.array([2]))
     with pytest.raises(IngestError, match="mixed timezones"):
         zoned.seconds(pd.Series(["2024-03-01T08:00:20"], dtype="str"), np.array([3]))
+
+
+# -- a large plain log parsed in two halves at once (issue 14) ---------------------------------------------
+
+@pytest.fixture
+def halves(monkeypatch):
+    """Small logs take the two-halves path; ``serial(path)`` reads one the old way (in order)."""
+    import labkit.io.source as source
+
+    monkeypatch.setattr(text, "ONE_PIECE_ROWS", 10)
+    monkeypatch.setattr(source, "SPLIT_MIN_BYTES", 0)
+    calls = []
+    real = text.read_halves
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(text, "read_halves", counting)
+
+    def serial(path, **kw):
+        with monkeypatch.context() as m:
+            m.setattr(source.Source, "split_point", lambda self, offset: None)
+            return read_log(path, **kw)
+
+    return serial, calls
+
+
+def hms_log(path, n=4000, seed=3, edit=None):
+    """SYNTHETIC: a tab-separated h:mm:ss log of n records (seeded) with blank lines here and there;
+    ``edit(lines)`` may change the data lines (index 0 = the first record) before writing."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for i in range(n):
+        s = i * 7
+        rows.append(f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}\t" + "\t".join(
+            f"{v:.4f}" for v in (2000 + rng.normal(), 100 + rng.normal(), 6.1 + 0.01 * rng.normal(), 5.9, 2.2, 0.5)))
+        if i % 701 == 350:
+            rows.append("")
+    if edit:
+        edit(rows)
+    head = ["# SYNTHETIC test log", "Elapsed Time [hh:mm:ss]\tPc [psi]\tPp [psi]\tw1 [mm]\tw2 [mm]\tQ [ml/min]\tdp [psi]"]
+    path.write_bytes(("\r\n".join(head + rows) + "\r\n").encode("utf-8"))
+    return path
+
+
+def test_two_halves_equal_the_read_in_order(halves, tmp_path):
+    serial, calls = halves
+    for log in (hms_log(tmp_path / "hms.tsv"), semicolon_iso_log(tmp_path / "iso.csv", n=4000)):
+        split = read_log(log)
+        assert calls, "the two-halves path was not taken"
+        calls.clear()
+        plain = serial(log)
+        assert not calls
+        assert split[0].identical(plain[0]) and split[1] == plain[1]
+        lines = split[0]["source_line"].values
+        assert lines[0] == 3 and np.all(np.diff(lines) >= 1) and lines.size == split[1]["row_count"]
+    assert "labkit-parse" not in {t.name for t in threading.enumerate()}
+
+
+def test_two_halves_of_a_log_without_a_last_line_break_and_with_timezones(halves, tmp_path):
+    serial, calls = halves
+    log = tmp_path / "tz.csv"
+    semicolon_iso_log(log, n=3000)
+    text_ = log.read_bytes().decode("utf-8").rstrip("\r\n")
+    lines = text_.split("\r\n")
+    lines = lines[:2] + [ln.replace(";", "+01:00;", 1) if ln else ln for ln in lines[2:]]
+    log.write_bytes("\r\n".join(lines).encode("utf-8"))  # no line break after the last record
+    split, plain = read_log(log), serial(log)
+    assert calls and split[0].identical(plain[0]) and split[1] == plain[1]
+    assert split[1]["start_time"].endswith("+01:00") and split[0].sizes["time"] == 3000
+
+
+def test_a_bad_value_in_the_second_half_is_named_at_its_own_line(halves, tmp_path):
+    serial, calls = halves
+
+    def spoil(rows):
+        rows[3500] = rows[3500].replace("\t", "\tabc", 1)  # Pc of a record late in the file
+
+    log = hms_log(tmp_path / "bad.tsv", edit=spoil)
+    with pytest.raises(IngestError) as split_err:
+        read_log(log)
+    assert calls
+    with pytest.raises(IngestError) as plain_err:
+        serial(log)
+    assert str(split_err.value) == str(plain_err.value)
+    assert split_err.value.line == 3 + 3500  # the first record is on line 3; rows[] holds the blank lines too
+
+
+def test_a_short_row_or_a_quote_in_the_second_half_reads_as_in_order(halves, tmp_path):
+    serial, calls = halves
+
+    def short(rows):
+        rows[3000] = rows[3000].rsplit("\t", 1)[0]
+
+    log = hms_log(tmp_path / "short.tsv", edit=short)
+    with pytest.raises(IngestError) as split_err:
+        read_log(log)
+    with pytest.raises(IngestError) as plain_err:
+        serial(log)
+    assert str(split_err.value) == str(plain_err.value) and "fields" in str(split_err.value)
+
+    log = hms_log(tmp_path / "quote.tsv")
+    body = log.read_bytes().split(b"\r\n")
+    fields = body[3300].split(b"\t")
+    fields[1] = b'"' + fields[1] + b'"'  # a quoted number, which pandas reads as the number
+    body[3300] = b"\t".join(fields)
+    log.write_bytes(b"\r\n".join(body))
+    calls.clear()
+    split, plain = read_log(log), serial(log)
+    assert calls and split[0].identical(plain[0]) and split[1] == plain[1]
+
+
+def test_background_records_write_in_steps_equals_write_netcdf(sample_dir, tmp_path):
+    """start with the channels, add the derived variables, finish: the file write_netcdf writes; a
+    variable renamed or given other attributes meanwhile makes finish write the file whole."""
+    import xarray as xr
+
+    from labkit.io.dataset import record_variable
+    from labkit.io.writers import BackgroundNetcdf
+
+    def steps(ds, change):
+        writer = BackgroundNetcdf(tmp_path / change / "records.nc").start(ds)
+        assert writer._thread is not None
+        ds = ds.rename({"closure_pressure": "closure_pressure"})  # shallow copies of the same arrays
+        ds["extra"] = record_variable(np.ones(ds.sizes["time"]), {"units": "1"})
+        writer.add(ds)
+        if change == "renamed":
+            ds = ds.rename({"extra": "extra_renamed"})
+        elif change == "attributes":
+            ds["extra"].attrs["units"] = "m"
+        elif change == "values":
+            ds["extra"] = record_variable(np.full(ds.sizes["time"], 2.0), {"units": "1"})
+        ds["qc_flags"] = record_variable(np.zeros(ds.sizes["time"], dtype=np.int32), {"long_name": "flags"})
+        ds.attrs["note"] = "after"
+        writer.finish(ds)
+        write_netcdf(ds, tmp_path / change / "fg.nc")
+        with xr.open_dataset(tmp_path / change / "records.nc") as a, xr.open_dataset(tmp_path / change / "fg.nc") as b:
+            assert a.identical(b) and list(a.variables) == list(b.variables)
+        return writer
+
+    for change in ("none", "values", "renamed", "attributes"):
+        steps(_records(sample_dir), change)
+        assert sorted(p.name for p in (tmp_path / change).iterdir()) == ["fg.nc", "records.nc"]
+    assert NETCDF_LOCK.acquire(blocking=False)
+    NETCDF_LOCK.release()

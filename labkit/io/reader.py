@@ -120,8 +120,19 @@ def _parse(src, layout, columns, kind, label, offset, skip_bad_rows):
         # by path (pandas' parallel reader, one piece) up to ONE_PIECE_ROWS; beyond, streamed in chunks of
         # rows: at 9M records one piece by path was slower (6.9 against 5.7 s) and peaked at 3.3 GB, 1.6x the
         # read-only baseline (pandas gathers its threads' pieces into new columns), chunks at 2.0 GB
-        path = src.parser_path(enc) if rows <= ONE_PIECE_ROWS else None
-        if path is None:
+        path = src.parser_path(enc)
+        middle = src.split_point(offset) if path is not None and rows > ONE_PIECE_ROWS else None
+        if middle is not None:  # two halves parsed at once while a thread hashes the file
+            parsed, suspects = _parse_halves(src, layout, columns, kind, label, offset, middle, enc, rows)
+            if parsed is None:  # a half did not read: the whole body in order names the problem
+                again = src.reopen()
+                try:
+                    again.read_head(len(src.head), lambda b: len(b) >= len(src.head))
+                    parsed, suspects = read_fast(again.body_stream(offset), layout, columns, kind, label, enc,
+                                                 rows)
+                finally:
+                    again.close()
+        elif path is None or rows > ONE_PIECE_ROWS:
             parsed, suspects = read_fast(src.body_stream(offset), layout, columns, kind, label, enc, rows)
         else:  # pandas reads the file itself (in parallel, in one piece) while a thread hashes it
             hashing = src.finish_in_background()
@@ -146,6 +157,26 @@ def _parse(src, layout, columns, kind, label, offset, skip_bad_rows):
         return read_lines(text_lines(again.body_stream(offset), enc), layout, columns, kind, label, skip_bad_rows)
     finally:
         again.close()
+
+
+def _parse_halves(src, layout, columns, kind, label, offset, middle, enc, rows):
+    """The body from the file in two halves at once (:func:`labkit.io.text.read_halves`), while a
+    thread hashes the whole file; ``(None, None)`` when a half does not read or holds a quote
+    character (a quoted field may span the split)."""
+    from .text import read_halves
+
+    first, second = src.range_stream(offset, middle), src.range_stream(middle, None)
+    hashing = src.finish_in_background()
+    try:
+        parsed, suspects = read_halves(first, second, src.head[offset:], layout, columns, kind, label, enc, rows)
+    finally:
+        hashing.join()
+    if not src.same_file():
+        raise IngestError("the file changed while it was read", file=label,
+                          expected="a log that is not being written to; copy it first")
+    if first.raw.quoted or second.raw.quoted:
+        return None, None
+    return parsed, suspects
 
 
 def _read_text(src, label, column_map, decimal, skip_bad_rows, limits, forced=None):

@@ -20,6 +20,9 @@ from ..errors import IngestError
 
 BLOCK = 1 << 20
 HEAD_BLOCK = 1 << 16  # the first read of the head
+#: a plain log's body of at least this many bytes (and more rows than ``text.ONE_PIECE_ROWS``) is
+#: parsed in two halves at once (:meth:`Source.split_point`)
+SPLIT_MIN_BYTES = 1 << 24
 _LINE_BREAK = re.compile(rb"\r\n|\r|\n")
 
 
@@ -190,6 +193,33 @@ class _Prefetch(io.RawIOBase):
         self._thread.join()
 
 
+class _FileRange(io.RawIOBase):
+    """Bytes ``start`` to ``stop`` (None: the end) of an open file, by ``pread`` (its own position, so
+    several ranges of one descriptor are read at once); notes whether a quote character passed."""
+
+    def __init__(self, fd, start, stop):
+        self._fd, self._pos, self._stop = fd, start, stop
+        self.quoted, self._cancelled = False, False
+
+    def readable(self):
+        return True
+
+    def readinto(self, buf):
+        n = len(buf) if self._stop is None else min(len(buf), self._stop - self._pos)
+        if n <= 0 or self._cancelled:
+            return 0
+        data = os.pread(self._fd, n, self._pos)
+        if b'"' in data:
+            self.quoted = True
+        buf[:len(data)] = data
+        self._pos += len(data)
+        return len(data)
+
+    def cancel(self):
+        """Every later read returns nothing (the reader stops early)."""
+        self._cancelled = True
+
+
 def _open_file(path: Path):
     """A regular file opened for reading (no folder, device, FIFO or socket)."""
     try:
@@ -309,6 +339,25 @@ class Source:
         then = os.fstat(self._raw._fh.fileno())
         return (now.st_dev, now.st_ino, now.st_size, now.st_mtime_ns) == \
             (then.st_dev, then.st_ino, then.st_size, then.st_mtime_ns)
+
+    def split_point(self, offset: int) -> int | None:
+        """The byte just after the first line break past the middle of the body (which starts at
+        ``offset``) of a plain file on disk, or None (in memory, gzip, under :data:`SPLIT_MIN_BYTES`, or no
+        ``\\n`` within a block of the middle)."""
+        if self._data is not None or self.gzip:
+            return None
+        fd = self._raw._fh.fileno()
+        size = os.fstat(fd).st_size
+        if size - offset < SPLIT_MIN_BYTES:
+            return None
+        middle = offset + (size - offset) // 2
+        at = os.pread(fd, BLOCK, middle).find(b"\n")
+        return middle + at + 1 if 0 <= at and middle + at + 1 < size else None
+
+    def range_stream(self, start: int, stop: int | None):
+        """A binary stream of the raw file's bytes ``start`` to ``stop`` (None: the end), read by
+        ``pread``; its ``.raw`` has ``quoted`` and ``cancel()`` (see :class:`_FileRange`)."""
+        return io.BufferedReader(_FileRange(self._raw._fh.fileno(), start, stop), BLOCK)
 
     def finish_in_background(self):
         """Hash the rest of the raw file in a thread (file reads and sha256 release the GIL).

@@ -35,6 +35,7 @@ class Parsed:
     line_numbers: np.ndarray
     start_time: str | None = None
     skipped: list = field(default_factory=list)
+    n_lines: int = 0  # physical lines the fast parser went through (blank ones included)
 
 
 def _is_text(col, time_kind) -> bool:
@@ -157,7 +158,8 @@ def _blank_rows(chunk, first) -> np.ndarray:
     return blank
 
 
-def read_fast(stream, layout, columns, time_kind, label, encoding, capacity=CHUNK_ROWS, one_piece=None):
+def read_fast(stream, layout, columns, time_kind, label, encoding, capacity=CHUNK_ROWS, one_piece=None, *,
+              clock=None, parts=None):
     """The body through pandas' C parser in chunks, or ``(None, first_suspect_line)`` to diagnose.
 
     ``stream``: a binary stream positioned at the body, or the path of a plain UTF-8 file
@@ -167,11 +169,13 @@ def read_fast(stream, layout, columns, time_kind, label, encoding, capacity=CHUN
 
     Returns ``(Parsed, suspects)``: ``suspects`` are lines whose last cell came back missing,
     which may be short rows (the C parser fills them with NaN); the caller checks them.
+    ``clock`` (the time column's converter) and ``parts`` (where the values go) default to new ones.
     """
     import pandas as pd
 
-    clock = _Clock(time_kind, next(c for c in columns if c.channel == "time"), label)
-    parts, suspects, offset = _Parts(columns, time_kind, capacity), [], 0
+    clock = clock or _Clock(time_kind, next(c for c in columns if c.channel == "time"), label)
+    parts = parts or _Parts(columns, time_kind, capacity)
+    suspects, offset = [], 0
     first, last = f"c{columns[0].index}", f"c{columns[-1].index}"
     try:
         one_piece = capacity <= ONE_PIECE_ROWS if one_piece is None else one_piece
@@ -201,7 +205,75 @@ def read_fast(stream, layout, columns, time_kind, label, encoding, capacity=CHUN
         raise
     except (ValueError, pd.errors.ParserError):
         return None, None
-    return parts.join(clock.start_time, []), suspects
+    parsed = parts.join(clock.start_time, [])
+    parsed.n_lines = offset
+    return parsed, suspects
+
+
+def read_halves(first, second, head_body, layout, columns, time_kind, label, encoding, capacity):
+    """:func:`read_fast` on the two halves of a body at once, the second in a thread (pandas' C
+    parser releases the GIL while it tokenises: about 1.6x faster on two cores at 9M records).
+
+    ``first`` and ``second`` are binary streams of the body's bytes split at a line break;
+    ``head_body`` the body's first lines (already read), from which an ISO time column takes
+    its first timestamp before the halves start, so both count seconds from the same record.
+    Returns what :func:`read_fast` returns for the whole body (line numbers, suspects and
+    values in file order), or ``(None, None)`` when either half does not read (the caller then
+    parses the whole body again in order, which names the right line).  ``second`` is a
+    buffered stream whose ``raw`` has a ``cancel()`` that makes further reads return nothing.
+    """
+    import copy
+    import dataclasses
+    import threading
+
+    tcol = next(c for c in columns if c.channel == "time")
+    clock = _Clock(time_kind, tcol, label)
+    if time_kind == "iso":
+        try:
+            primed, _ = read_fast(_io.BytesIO(head_body), layout, columns, time_kind, label, encoding, 1024,
+                                  one_piece=True, clock=clock)
+        except IngestError:
+            return None, None
+        if primed is None or clock.iso.first is None:
+            return None, None
+    second_clock = copy.copy(clock)
+    second_clock.iso = copy.copy(clock.iso)
+    out: dict = {}
+
+    def read_second():
+        try:
+            out["second"] = read_fast(second, dataclasses.replace(layout, data_start=0), columns, time_kind,
+                                      label, encoding, capacity // 2 + 1024, one_piece=False, clock=second_clock)
+        except BaseException as exc:  # handed to the caller below
+            out["second"] = exc
+
+    parts = _Parts(columns, time_kind, capacity)
+    worker = threading.Thread(target=read_second, name="labkit-parse", daemon=True)
+    worker.start()
+    head = head_suspects = None
+    try:
+        head, head_suspects = read_fast(first, layout, columns, time_kind, label, encoding, capacity,
+                                        one_piece=False, clock=clock, parts=parts)
+    except IngestError:
+        pass
+    finally:
+        if head is None:  # no use reading the second half
+            second.raw.cancel()
+        worker.join()
+    tail = out["second"]
+    if isinstance(tail, IngestError) or head is None:
+        return None, None
+    if isinstance(tail, BaseException):
+        raise tail
+    rest, rest_suspects = tail
+    if rest is None:
+        return None, None
+    shift = layout.data_start + head.n_lines
+    rest.line_numbers += shift
+    parts.add(lambda i: rest.numbers[i] if i in rest.numbers else rest.texts[i], rest.time, rest.line_numbers)
+    parsed = parts.join(clock.start_time, [])
+    parsed.n_lines = head.n_lines + rest.n_lines
+    return parsed, head_suspects + [s + shift for s in rest_suspects]
 
 
 def _row_problem(fields, line_no, layout, columns, numeric_cols, tcol, time_kind, label):

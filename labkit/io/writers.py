@@ -109,32 +109,61 @@ def _write_flat_netcdf(ds, tmp, compress):
         nc.setncatts({k: _nc_attr(val) for k, val in ds.attrs.items()})
 
 
+def _same_array(a, b) -> bool:
+    """True when ``a`` and ``b`` are the same array or views of the same memory alike (dtype, shape, strides)."""
+    if a is b:
+        return True
+    if not (isinstance(a, np.ndarray) and isinstance(b, np.ndarray)):
+        return False
+    return (a.dtype == b.dtype and a.shape == b.shape and a.strides == b.strides
+            and a.__array_interface__["data"][0] == b.__array_interface__["data"][0])
+
+
+def _same_attrs(a, b) -> bool:
+    """Equal attribute dicts (array values compared element by element)."""
+    if a.keys() != b.keys():
+        return False
+    for key, x in a.items():
+        y = b[key]
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            if not (np.shape(x) == np.shape(y) and np.array_equal(x, y)):
+                return False
+        elif type(x) is not type(y) or x != y:
+            return False
+    return True
+
+
 class BackgroundNetcdf:
     """records.nc written while the caller goes on: :meth:`start` writes the variables the Dataset
-    has now in a thread; :meth:`finish` adds the rest and the attributes and renames the file into
-    place, as :func:`write_netcdf` would have written it (the same variables in the same order).
+    has now in a thread, :meth:`add` queues those it has gained since, and :meth:`finish` adds the
+    rest and the attributes and renames the file into place, as :func:`write_netcdf` would have
+    written it (the same variables in the same order).
 
     The thread holds :data:`NETCDF_LOCK` from start to finish, so the caller must not read or
     write netCDF in between (it would wait for a lock that waits for it); when the lock is busy
     (another thread reads or writes netCDF, or the caller holds it) or the Dataset is not flat,
     :meth:`start` does nothing and :meth:`finish` writes the whole file then.  The arrays handed
-    over must not change until :meth:`finish` (a variable replaced meanwhile is written again).
-    Always call :meth:`finish` or :meth:`abort` (which removes the temporary file).
+    over must not change in place until :meth:`finish`; a variable replaced meanwhile by new
+    values is written again, and one renamed, reordered or given other attributes, dimensions or
+    type makes :meth:`finish` write the whole file.  Always call :meth:`finish` or :meth:`abort`
+    (which removes the temporary file).
     """
 
     def __init__(self, path, compress: bool = False):
         self.path, self.compress = Path(path), compress
-        self._thread, self._error, self._final = None, None, None
-        self._go, self._locked, self._owns_lock = threading.Event(), threading.Event(), False
+        self._thread, self._error, self._stale = None, None, False
+        self._locked, self._owns_lock = threading.Event(), False
+        self._sent: dict = {}  # name -> (dims, values, attrs) handed to the thread, in order
 
     def start(self, ds):
         """Begin writing the variables ``ds`` has now (returns self)."""
+        import queue
+
         if not _is_flat(ds):
             return self
         self._made_folder = not self.path.parent.exists()
         self._tmp = _temporary(self.path)
-        self._started = dict(ds.variables)  # name -> Variable, to tell replaced ones at finish
-        self._variables, self._sizes = _snapshot(ds), dict(ds.sizes)
+        self._sizes, self._queue = dict(ds.sizes), queue.Queue()
         self._thread = threading.Thread(target=self._run, name="labkit-records.nc", daemon=True)
         self._thread.start()
         self._locked.wait()
@@ -142,6 +171,26 @@ class BackgroundNetcdf:
             self._thread.join()
             self._thread = None
             Path(self._tmp).unlink(missing_ok=True)
+            return self
+        return self.add(ds)
+
+    def _in_order(self, ds) -> bool:
+        return (not self._stale and _is_flat(ds) and dict(ds.sizes) == self._sizes
+                and list(ds.variables)[: len(self._sent)] == list(self._sent))
+
+    def add(self, ds):
+        """Queue the variables ``ds`` has gained since the last call, in its order (returns self)."""
+        if self._thread is None:
+            return self
+        if not self._in_order(ds):
+            self._stale = True  # finish writes the whole file
+            return self
+        batch = [(name, var.dims, var.values, dict(var.attrs)) for name, var in ds.variables.items()
+                 if name not in self._sent]
+        for name, dims, values, attrs in batch:
+            self._sent[name] = (dims, values, attrs)
+        if batch:
+            self._queue.put(("variables", batch))
         return self
 
     def _run(self):
@@ -155,36 +204,51 @@ class BackgroundNetcdf:
             with netCDF4.Dataset(self._tmp, "w", format="NETCDF4") as nc:
                 for dim, size in self._sizes.items():
                     nc.createDimension(dim, size)
-                for name, dims, values, attrs in self._variables:
-                    _put_variable(nc, name, dims, values, attrs, self.compress)
-                self._go.wait()
-                if self._final is None:  # aborted
-                    return
-                rest, attrs = self._final
-                for name, dims, values, var_attrs in rest:
-                    if name in self._started:  # replaced since start: its new values
-                        nc.variables[name][:] = values
-                    else:
+                while True:
+                    kind, item = self._queue.get()
+                    if kind == "abort":
+                        return
+                    if kind == "values":  # replaced since they were queued
+                        for name, values in item:
+                            nc.variables[name][:] = values
+                        continue
+                    if kind == "attributes":
+                        nc.setncatts({k: _nc_attr(val) for k, val in item.items()})
+                        return
+                    for name, dims, values, var_attrs in item:
                         _put_variable(nc, name, dims, values, var_attrs, self.compress)
-                nc.setncatts({k: _nc_attr(val) for k, val in attrs.items()})
         except BaseException as exc:  # handed to the caller by finish()
             self._error = exc
         finally:
             NETCDF_LOCK.release()
+
+    def _replaced(self, ds):
+        """``[(name, values)]`` of the queued variables that now hold other values, or None when one
+        changed more than its values (attributes, dimensions, type)."""
+        out = []
+        for name, (dims, values, attrs) in self._sent.items():
+            var = ds.variables[name]
+            now = var.values
+            if var.dims != dims or now.dtype != values.dtype or not _same_attrs(var.attrs, attrs):
+                return None
+            if not _same_array(now, values):
+                out.append((name, now))
+        return out
 
     def finish(self, ds):
         """Write what is left of ``ds`` (new or replaced variables, attributes) and commit the file."""
         if self._thread is None:
             write_netcdf(ds, self.path, compress=self.compress)
             return
-        if list(ds.variables)[: len(self._started)] != list(self._started) or not _is_flat(ds):
-            self.abort()  # reordered or no longer flat: write it whole, as write_netcdf would
+        replaced = self._replaced(ds) if self._in_order(ds) else None
+        if replaced is None:  # renamed, reordered or changed: write it whole, as write_netcdf would
+            self.abort()
             write_netcdf(ds, self.path, compress=self.compress)
             return
-        rest = [(name, var.dims, var.values, dict(var.attrs)) for name, var in ds.variables.items()
-                if self._started.get(name) is not var]
-        self._final = (rest, dict(ds.attrs))
-        self._go.set()
+        if replaced:
+            self._queue.put(("values", replaced))
+        self.add(ds)
+        self._queue.put(("attributes", dict(ds.attrs)))
         self._thread.join()
         self._thread = None
         try:
@@ -199,8 +263,7 @@ class BackgroundNetcdf:
         """Stop and remove the temporary file (the caller failed before :meth:`finish`)."""
         if self._thread is None:
             return
-        self._final = None
-        self._go.set()
+        self._queue.put(("abort", None))
         self._thread.join()
         self._thread = None
         Path(self._tmp).unlink(missing_ok=True)

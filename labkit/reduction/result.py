@@ -15,7 +15,7 @@ from .checks import measure_ramps
 from .physics import FLAGS
 from .qc_base import finding, run_checks
 from .stages import Segment, detect_stages
-from .steps import reduce_records
+from .steps import keep_lab_results, reduce_records
 from .summary import summarise_stages
 
 if TYPE_CHECKING:  # pragma: no cover - for the annotations only
@@ -124,15 +124,19 @@ def reduce_run(ds, metadata, config, *, viscosity_method=None, salinity=None, ou
 
     ``outputs`` may name ``"records"``, ``"stages"``, ``"qc"`` or ``"stage_boundaries"``
     (the last needs only the net stress: no viscosity, no permeability).  ``on_records(ds)``,
-    when given, is called once the per-record variables are final but for ``qc_flags`` (which
-    comes last): the pipeline starts writing records.nc then, while the stages are summarised.
+    when given, is called twice: once the channels are final (sorted, the lab's own results
+    renamed), and again once the per-record variables are final but for ``qc_flags`` (which
+    comes last): the pipeline writes records.nc meanwhile, while the run is reduced.
     Raises :class:`labkit.errors.ReductionError` when a needed channel is missing or the run
     cannot be right (:func:`refuse_impossible`).
     """
     outputs = set(outputs)
     only_boundaries = outputs <= {"stage_boundaries"}
     targets = ("closure_stress",) if only_boundaries else ("closure_stress", "conductivity")
-    ds, ctx = reduce_records(_sorted(ds), config, targets, viscosity_method=viscosity_method, salinity=salinity,
+    ds = keep_lab_results(_sorted(ds))
+    if on_records is not None and not only_boundaries:
+        on_records(ds)
+    ds, ctx = reduce_records(ds, config, targets, viscosity_method=viscosity_method, salinity=salinity,
                              source=metadata.get("source"))
     refuse_impossible(ds, ctx, config, metadata.get("source"))
     if on_records is not None and not only_boundaries:

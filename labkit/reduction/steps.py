@@ -14,7 +14,7 @@ from ..errors import LabkitError, ReductionError
 from ..io.dataset import record_variable
 from .physics import _darcy_kernel
 
-__all__ = ["STEPS", "plan_steps", "reduce_records", "POSITIVE"]
+__all__ = ["STEPS", "plan_steps", "reduce_records", "keep_lab_results", "POSITIVE"]
 
 #: Highest absolute pressure "auto" evaluates a viscosity at [Pa]: the IAPWS-2008 formulation's
 #: limit (1 GPa); beyond it (a unit or column mistake) the viscosity is missing, with a note.
@@ -204,6 +204,13 @@ def plan_steps(available, targets):
     return plan, missing
 
 
+def keep_lab_results(ds):
+    """The lab's own ``permeability``/``conductivity`` columns renamed ``permeability_lab``/``conductivity_lab``
+    (kept for cross-checks, out of the way of the computed ones); ``ds`` itself when it has neither."""
+    lab = {k: f"{k}_lab" for k in ("permeability", "conductivity") if k in ds}
+    return ds.rename(lab) if lab else ds
+
+
 def reduce_records(ds, config, targets=("conductivity",), viscosity_method=None, salinity=None, source=None):
     """Add the derived per-record variables that ``targets`` need; returns ``(ds, context)``.
 
@@ -211,7 +218,7 @@ def reduce_records(ds, config, targets=("conductivity",), viscosity_method=None,
     ``permeability_lab``/``conductivity_lab`` first (kept for cross-checks).
     Raises :class:`labkit.errors.ReductionError` naming the missing channels.
     """
-    ds = ds.rename({k: f"{k}_lab" for k in ("permeability", "conductivity") if k in ds})
+    ds = keep_lab_results(ds)
     ctx = {"notes": [], "viscosity_method": viscosity_method, "impossible": {}}
     if salinity is not None:
         ctx["salinity"] = salinity
