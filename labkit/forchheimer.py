@@ -132,14 +132,17 @@ def forchheimer_fit(q, dp, mu, rho, *, length, area, fo_limit=FO_CRITICAL, rel_t
     )
 
 
-def flow_levels(q, *, gap_percent=5.0, min_records=5):
+def flow_levels(q, *, gap_percent=5.0, min_records=5, rates_sorted=None):
     """Record-index groups (ascending indices) at distinct flow levels: the sorted rates split where
     consecutive ones differ by more than ``gap_percent`` of the median rate (the rule of the
     reduction's multi-rate fit, ``[multirate]`` settings); groups with fewer than ``min_records``
-    are dropped. One sort; each record is labelled by the mid-gap thresholds."""
+    are dropped. One sort (none when ``rates_sorted``, :func:`labkit.reduction.multirate.sorted_rates`
+    of ``q``, is given); each record is labelled by the mid-gap thresholds."""
     q = np.asarray(q, dtype=float)
-    ok = np.isfinite(q) & (q > 0)
-    qs = np.sort(q[ok])
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(q) & (q > 0)
+    qv = q[ok]
+    qs = np.sort(qv) if rates_sorted is None else rates_sorted
     n = qs.size
     if n == 0:
         return []
@@ -147,7 +150,7 @@ def flow_levels(q, *, gap_percent=5.0, min_records=5):
     gaps = np.flatnonzero(np.diff(qs) > gap_percent / 100.0 * median)
     edges = 0.5 * (qs[gaps] + qs[gaps + 1])
     label = np.full(q.shape, -1, dtype=np.intp)
-    label[ok] = np.searchsorted(edges, q[ok])
+    label[ok] = np.searchsorted(edges, qv)
     counts = np.bincount(label[ok], minlength=edges.size + 1)
     return [np.flatnonzero(label == k) for k in np.flatnonzero(counts >= min_records)]
 
@@ -176,8 +179,8 @@ def stage_forchheimer(q, dp, t_k, p_pa, mu, width, *, flow_width, length, salini
     for k, g in enumerate(groups):
         label[g] = k
     count = np.bincount(label, minlength=len(groups) + 1)[:-1]
-    qm, dpm, tm, pm, mum = (np.bincount(label, weights=np.where(label < len(groups), a, 0.0),
-                                        minlength=len(groups) + 1)[:-1] / count for a in arrays)
+    # the records of no level share the last bin (dropped): their NaNs touch no level's sum
+    qm, dpm, tm, pm, mum = (np.bincount(label, weights=a, minlength=len(groups) + 1)[:-1] / count for a in arrays)
     try:
         rho = density_kernel(np.array(tm), np.array(pm), salinity)
     except FluidRangeError as exc:  # outside the density grid: no beta, the run goes on

@@ -139,3 +139,19 @@ def test_a_stress_noise_beyond_the_float_range_does_not_overflow():
     s = np.array([8.27330771e6, 8.27330940e6, 8.27330818e6, 8.27350875e6, -1e308, 8.27330696e6, -1e308, 8.27330526e6])
     rate, info = stress_rate(t, s, 300.0, 2298.25)
     assert info["method"] == "least-squares" and rate.shape == t.shape and np.isfinite(rate).all()
+
+
+def test_blockwise_search_of_sorted_queries_equals_numpy_searchsorted(monkeypatch):
+    """The rate windows' positions, searched block by block, are numpy's (duplicates, gaps, both sides)."""
+    import labkit.reduction.stages as stages
+
+    monkeypatch.setattr(stages, "SEARCH_BLOCK", 7)  # many short blocks, and a short last one
+    rng = np.random.default_rng(11)
+    for n in (1, 29, 30, 500, 4099):
+        t = np.sort(np.round(rng.exponential(3.0, n).cumsum(), 0))  # rounding makes equal times
+        if n > 100:
+            t[n // 3: n // 3 + 40] = t[n // 3]  # a run of equal stamps
+            t[n // 2:] += 1e4  # a gap of hours
+        for window in (0.0, 5.0, 300.0, 1e6):
+            for side, q in (("left", t - window / 2), ("right", t + window / 2)):
+                assert np.array_equal(stages._searchsorted_sorted(t, q, side), np.searchsorted(t, q, side=side))

@@ -32,10 +32,19 @@ def _umask_mode() -> int:
     return 0o666 & ~mask
 
 
-def _temporary(path: Path) -> str:
+def _temporary(path: Path, create: bool = True) -> str:
+    """A new temporary file's name beside ``path`` (the file itself is created unless ``create`` is
+    False: then the writer creates it exclusively, e.g. netCDF4's mode ``"x"``).
+
+    A writer must never open the temporary file with truncation: on ext4 (``auto_da_alloc``) a file
+    truncated on opening is flushed to disk when closed, which took 0.4-0.5 s for a 1.5 GB records.nc
+    (measured, benchmarks/RESULTS.md) against nothing for a file created fresh.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
+    if not create:
+        os.unlink(tmp)
     return tmp
 
 
@@ -53,7 +62,7 @@ def atomic_write_bytes(path, data: bytes, sync: bool = True):
     path = Path(path)
     tmp = _temporary(path)
     try:
-        with open(tmp, "wb") as fh:
+        with open(tmp, "r+b") as fh:  # the new empty file, not truncated again (see _temporary)
             fh.write(data)
             if sync:
                 fh.flush()
@@ -101,7 +110,7 @@ def _write_flat_netcdf(ds, tmp, compress):
     """netCDF4 directly for a Dataset of numeric/text variables (no xarray writer, no dask probing)."""
     import netCDF4
 
-    with NETCDF_LOCK, netCDF4.Dataset(tmp, "w", format="NETCDF4") as nc:
+    with NETCDF_LOCK, netCDF4.Dataset(tmp, "x", format="NETCDF4") as nc:
         for dim, size in ds.sizes.items():
             nc.createDimension(dim, size)
         for name, dims, values, attrs in _snapshot(ds):
@@ -162,7 +171,7 @@ class BackgroundNetcdf:
         if not _is_flat(ds):
             return self
         self._made_folder = not self.path.parent.exists()
-        self._tmp = _temporary(self.path)
+        self._tmp = _temporary(self.path, create=False)
         self._sizes, self._queue = dict(ds.sizes), queue.Queue()
         self._thread = threading.Thread(target=self._run, name="labkit-records.nc", daemon=True)
         self._thread.start()
@@ -201,7 +210,7 @@ class BackgroundNetcdf:
         try:
             import netCDF4
 
-            with netCDF4.Dataset(self._tmp, "w", format="NETCDF4") as nc:
+            with netCDF4.Dataset(self._tmp, "x", format="NETCDF4") as nc:
                 for dim, size in self._sizes.items():
                     nc.createDimension(dim, size)
                 while True:
@@ -294,9 +303,10 @@ def write_netcdf(ds, path, compress: bool = False):
     booleans) through xarray.  Either way xarray reads them back the same.
     """
     path = Path(path)
-    tmp = _temporary(path)
+    flat = _is_flat(ds)
+    tmp = _temporary(path, create=not flat)  # xarray's writer truncates the file it opens
     try:
-        if _is_flat(ds):
+        if flat:
             _write_flat_netcdf(ds, tmp, compress)
         else:
             _write_xarray_netcdf(ds, tmp, compress)

@@ -28,10 +28,17 @@ POSITIVE = ("width_1", "width_2", "width", "pack_width", "viscosity", "permeabil
 def _sanitise(name, values, ctx):
     """±inf (an overflow) and, for :data:`POSITIVE` variables, values <= 0 become NaN, with a note."""
     v = np.asarray(values, dtype=float)
+    positive = name in POSITIVE
+    if v.size:  # the usual case first, in two fast passes: NaN-ignoring min and max both finite (no inf)
+        lo, hi = np.fmin.reduce(v), np.fmax.reduce(v)
+        if np.isfinite(lo) and np.isfinite(hi) and (not positive or lo > 0):
+            if positive:
+                ctx["impossible"][name] = (0, v.size - int(np.count_nonzero(np.isnan(v))))
+            return v
     bad = np.isinf(v)
     n_inf = int(bad.sum())
     n_low = 0
-    if name in POSITIVE:
+    if positive:
         with np.errstate(invalid="ignore"):
             low = np.isfinite(v) & (v <= 0)
         n_low = int(low.sum())

@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 
 from ..constants import DARCY, HOUR, LAB_COLUMNS, PSI, LabColumn
-from .multirate import multirate_fit
+from .multirate import multirate_fit, sorted_rates
 from .qc_base import finding
 from .stages import Segment
 
@@ -49,10 +49,19 @@ class HoldWindow:
     row: dict = field(default_factory=dict)
     findings: list = field(default_factory=list)
     ctx: dict = field(default_factory=dict)  # the reduction context (viscosity method used, qc_sections)
+    cache: dict = field(default_factory=dict)  # what several providers of this hold use, computed once
 
     def values(self, name):
         """The window records of variable ``name`` (SI), or None when the run lacks it."""
         return self.var[name][self.window] if name in self.var else None
+
+    def rates_sorted(self):
+        """The window's finite positive flow rates, sorted (:func:`.multirate.sorted_rates`), computed
+        once a hold for the multi-rate fit and the Forchheimer levels; None without a flow rate."""
+        if "rates_sorted" not in self.cache:
+            q = self.values("flow_rate")
+            self.cache["rates_sorted"] = None if q is None else sorted_rates(q)
+        return self.cache["rates_sorted"]
 
 
 def _nan_stats(x):
@@ -138,7 +147,8 @@ def _multirate_columns(hold: HoldWindow) -> dict:
     fit = None
     if q is not None and dp is not None:
         fit = multirate_fit(q, dp, gap_percent=cfg.get("multirate", "rate_gap_percent"),
-                            min_records_per_rate=cfg.get("multirate", "min_records_per_rate"))
+                            min_records_per_rate=cfg.get("multirate", "min_records_per_rate"),
+                            rates_sorted=hold.rates_sorted())
     if fit is not None and fit["slope"] > 0 and "viscosity" in hold.var:
         mu = np.nanmean(hold.values("viscosity"))
         w = np.nanmean(hold.values("pack_width"))

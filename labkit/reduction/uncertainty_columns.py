@@ -57,6 +57,14 @@ def _setup(hold: HoldWindow):
     return cache["specs"], cache["limits"], hold.ctx["qc_sections"]
 
 
+def _rates_sorted(hold: HoldWindow):
+    """The hold's sorted rates when the uncertainty's window is the hold's window (it always is when the
+    row's window times are the hold's: :func:`labkit.uncertainty.window_slice`), else None."""
+    from ..uncertainty import window_slice
+
+    return hold.rates_sorted() if window_slice(hold.time, hold.row) == hold.window else None
+
+
 @register_stage_columns
 def uncertainty_columns(hold: HoldWindow) -> dict:
     """``permeability_D_u`` ... ``conductivity_trend_percent_per_h`` of one hold (NaN where not computed)."""
@@ -65,7 +73,7 @@ def uncertainty_columns(hold: HoldWindow) -> dict:
     specs, limits, sections = _setup(hold)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # hostile magnitudes: missing, below
         cols, entry, fo, _stab = stage_row(_HoldRecords(hold), hold.row, hold.config, specs, limits,
-                                           stage_rng(specs, hold.stage))
+                                           stage_rng(specs, hold.stage), rates_sorted=_rates_sorted(hold))
     cols = {k: (np.nan if isinstance(v, float) and not np.isfinite(v) else v) for k, v in cols.items()}
     sections["uncertainty"]["stages"].append(entry)
     sections["forchheimer"].append(fo)

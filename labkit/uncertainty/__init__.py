@@ -71,13 +71,13 @@ def _forchheimer_row(ds, sl, config, fo_limit, groups=None):
         min_records=config.get("multirate", "min_records_per_rate"), fo_limit=fo_limit, groups=groups)
 
 
-def _levels(ds, sl, config):
+def _levels(ds, sl, config, rates_sorted=None):
     from ..forchheimer import flow_levels
 
     if "flow_rate" not in ds:
         return []
     return flow_levels(ds["flow_rate"].values[sl], gap_percent=config.get("multirate", "rate_gap_percent"),
-                       min_records=config.get("multirate", "min_records_per_rate"))
+                       min_records=config.get("multirate", "min_records_per_rate"), rates_sorted=rates_sorted)
 
 
 def base_rate_records(ds, sl, config, groups=None):
@@ -91,9 +91,10 @@ def base_rate_records(ds, sl, config, groups=None):
     return t[base], kw[base]
 
 
-def stage_row(ds, row, config, specs, limits, rng=None):
+def stage_row(ds, row, config, specs, limits, rng=None, rates_sorted=None):
     """One stage: ``(columns, budget entry, Forchheimer dict, stabilisation dict)``; ``ds`` needs
-    ``time`` and the per-record variables (``.values``, and ``.attrs`` of ``viscosity``)."""
+    ``time`` and the per-record variables (``.values``, and ``.attrs`` of ``viscosity``).
+    ``rates_sorted``: the window's finite positive flow rates sorted, when the caller has them."""
     t = ds["time"].values
     sl = window_slice(t, row)
     cols, entry = {c: np.nan for c in UNCERTAINTY_COLUMNS}, {"stage": int(row["stage"])}
@@ -105,7 +106,7 @@ def stage_row(ds, row, config, specs, limits, rng=None):
                 entry[q] = unc[q].to_dict()
             entry.update({k: unc[k] for k in ("viscosity_method", "viscosity_u_percent", "dmu_dT_percent_per_K",
                                               "type_a")})
-    groups = _levels(ds, sl, config)  # once per stage: for beta and for the base-rate trend
+    groups = _levels(ds, sl, config, rates_sorted)  # once per stage: for beta and for the base-rate trend
     fit = _forchheimer_row(ds, sl, config, limits["fo_limit"], groups)
     cols.update(beta_per_m=fit.beta, beta_per_m_u=fit.beta_u, forchheimer_number=fit.fo_max,
                 forchheimer_number_base=fit.fo_base, darcy_permeability_D=fit.darcy_permeability / DARCY,
