@@ -296,3 +296,30 @@ def test_flow_level_labels_find_the_levels_in_any_order():
     fit = reduction.multirate_fit(q, 100.0 * np.where(np.isfinite(q), q, 1.0), min_records_per_rate=5)
     assert fit["n_rates"] == 3 and fit["slope"] == pytest.approx(100.0, rel=1e-12)
     np.testing.assert_allclose(fit["levels"], [2.0, 4.0, 6.0], rtol=2e-3)
+
+
+@pytest.mark.parametrize("log,config", [("synthetic_run.tsv.gz", "synthetic_run.toml"),
+                                        ("multirate_holds.tsv", "multirate_holds.toml")])
+def test_holds_summarised_in_threads_give_the_serial_tables(sample_dir, monkeypatch, log, config):
+    """Large runs summarise their holds in threads (issue 14): the same stage table, findings and
+    qc.json sections (uncertainty budgets, Forchheimer fits) in hold order as one hold after another."""
+    import json
+
+    import labkit.reduction.summary as summary
+
+    used = []
+    real = summary._workers
+
+    def run(min_records):
+        with monkeypatch.context() as m:
+            m.setattr(summary, "PARALLEL_MIN_RECORDS", min_records)
+            m.setattr("os.cpu_count", lambda: 4)
+            m.setattr(summary, "_workers", lambda holds: used.append(real(holds)) or used[-1])
+            res, _ = process_file(sample_dir / log, config=sample_dir / config, write=False)
+        return res
+
+    threaded, serial = run(0), run(10**12)
+    assert used[0] > 1 and used[1] == 1  # threads, then one after another
+    assert threaded.stages.equals(serial.stages)
+    assert json.dumps(threaded.qc, default=str, sort_keys=False) == json.dumps(serial.qc, default=str, sort_keys=False)
+    assert [s["stage"] for s in threaded.qc["forchheimer"]] == list(range(1, len(threaded.stages) + 1))

@@ -50,10 +50,16 @@ class HoldWindow:
     findings: list = field(default_factory=list)
     ctx: dict = field(default_factory=dict)  # the reduction context (viscosity method used, qc_sections)
     cache: dict = field(default_factory=dict)  # what several providers of this hold use, computed once
+    deferred: list = field(default_factory=list)  # see defer()
 
     def values(self, name):
         """The window records of variable ``name`` (SI), or None when the run lacks it."""
         return self.var[name][self.window] if name in self.var else None
+
+    def defer(self, action: Callable[[], None]):
+        """Run ``action`` (a change to state shared by the holds, e.g. an entry of a qc.json section)
+        once every hold is summarised, in hold order: holds may be summarised at once, in threads."""
+        self.deferred.append(action)
 
     def rates_sorted(self):
         """The window's finite positive flow rates, sorted (:func:`.multirate.sorted_rates`), computed
@@ -172,6 +178,42 @@ def register_stage_columns(provider: Callable[[HoldWindow], dict]):
     return provider
 
 
+#: the holds of a run whose averaging windows hold this many records in all are summarised in
+#: threads (numpy releases the GIL in the window statistics; 9M records: 1.65 -> ~1.0 s on 2 cores)
+PARALLEL_MIN_RECORDS = 1_000_000
+
+
+def _workers(holds) -> int:
+    import os
+
+    total = sum(h.window.stop - h.window.start for h in holds)
+    if len(holds) < 3 or total < PARALLEL_MIN_RECORDS:
+        return 1
+    return max(1, min(4, os.cpu_count() or 1, len(holds) - 1))
+
+
+def _summarise_all(holds, providers):
+    """Every provider on every hold; the first hold alone first (providers set up what they share),
+    the others in threads when large (:func:`_workers`). Each hold's row is the same either way."""
+    def one(hold):
+        for provider in providers:
+            hold.row.update(provider(hold))
+
+    if not holds:
+        return
+    one(holds[0])
+    workers = _workers(holds)
+    if workers == 1:
+        for hold in holds[1:]:
+            one(hold)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(workers, thread_name_prefix="labkit-stages") as pool:
+        for _ in pool.map(one, holds[1:]):  # in order; the first error is raised here
+            pass
+
+
 def _hold_window(n, seg, t, var, config, findings, ctx=None):
     a, b = window_bounds(seg, t, config)
     if b - a < config.get("averaging", "min_records"):
@@ -194,13 +236,16 @@ def summarise_stages(ds, segments, config, ctx=None, providers=None):
     t = ds["time"].values
     findings: list = []
     var = {k: ds[k].values for k in STAGE_VARIABLES if k in ds}
+    holds, before = [], []
+    for n, seg in enumerate((s for s in segments if s.kind == "hold"), start=1):
+        before.append([])  # the window's own findings come before the providers' for each hold
+        holds.append(_hold_window(n, seg, t, var, config, before[-1], ctx))
+    _summarise_all(holds, list(providers or STAGE_COLUMN_PROVIDERS))
     rows = []
-    holds = [s for s in segments if s.kind == "hold"]
-    for n, seg in enumerate(holds, start=1):
-        hold = _hold_window(n, seg, t, var, config, findings, ctx)
-        for provider in providers or STAGE_COLUMN_PROVIDERS:
-            hold.row.update(provider(hold))
-        findings.extend(hold.findings)
+    for hold, window_findings in zip(holds, before):
+        for action in hold.deferred:
+            action()
+        findings.extend(window_findings + hold.findings)
         rows.append(hold.row)
     frame = pd.DataFrame(rows)
     if frame.empty:

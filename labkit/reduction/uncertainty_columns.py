@@ -75,8 +75,7 @@ def uncertainty_columns(hold: HoldWindow) -> dict:
         cols, entry, fo, _stab = stage_row(_HoldRecords(hold), hold.row, hold.config, specs, limits,
                                            stage_rng(specs, hold.stage), rates_sorted=_rates_sorted(hold))
     cols = {k: (np.nan if isinstance(v, float) and not np.isfinite(v) else v) for k, v in cols.items()}
-    sections["uncertainty"]["stages"].append(entry)
-    sections["forchheimer"].append(fo)
+    hold.defer(lambda: (sections["uncertainty"]["stages"].append(entry), sections["forchheimer"].append(fo)))
     if fo.get("note"):
         hold.findings.append(finding("non_darcy", "info", hold.stage,
                                      f"hold {hold.stage}: beta = {fo['beta']:.3g} +/- {fo['beta_u']:.2g} 1/m (k = 1) "
