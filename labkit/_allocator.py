@@ -40,7 +40,29 @@ def tune_for_log(path) -> bool:
             gzipped = fh.read(2) == b"\x1f\x8b"
     except OSError:  # the reader will name the problem
         return False
-    return (3 * size if gzipped else size) > LARGE_LOG_BYTES and tune_allocator()
+    if (3 * size if gzipped else size) <= LARGE_LOG_BYTES:
+        return False
+    tuned = tune_allocator()
+    return skip_huge_pages() or tuned
+
+
+def skip_huge_pages() -> bool:
+    """Stop numpy asking for transparent huge pages (``madvise``) for its large arrays; True when done.
+
+    Where the kernel compacts memory on such a request (``defrag`` = ``madvise``, the Debian and
+    Ubuntu default) and finds no huge page, every fresh large array waits for it: on this
+    project's VMs 1.7 ms/MB against 0.4 ms/MB without the request (1 GB allocate-and-fill), and at
+    9M records the run's system time fell by 2-3 s (benchmarks/RESULTS.md).  Not done when the
+    user set ``NUMPY_MADVISE_HUGEPAGE``, or with ``LABKIT_TUNE_MALLOC=0``.
+    """
+    if os.environ.get("LABKIT_TUNE_MALLOC", "1") == "0" or "NUMPY_MADVISE_HUGEPAGE" in os.environ:
+        return False
+    try:
+        from numpy._core.multiarray import _set_madvise_hugepage
+    except ImportError:  # another numpy layout: leave it
+        return False
+    _set_madvise_hugepage(False)
+    return True
 
 
 def tune_allocator() -> bool:

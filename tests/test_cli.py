@@ -273,3 +273,26 @@ def test_labkit_process_tunes_the_allocator_only_for_a_large_log(tmp_path, sampl
                           str(sample_dir / "synthetic_run.tsv.gz"), str(big), str(tmp_path)],
                          env=clean, capture_output=True, text=True, check=True).stdout.strip()
     assert out == "[False, False, True, False]"  # small text, small gzip, 200 MB, a folder
+
+
+def test_a_large_log_stops_numpy_asking_for_huge_pages_unless_the_user_chose(tmp_path):
+    import os
+
+    big = tmp_path / "big.tsv"
+    with open(big, "wb") as fh:  # sparse: 200 MB of size, no disk
+        fh.truncate(200_000_000)
+    code = ("import sys, numpy as np; from numpy._core.multiarray import _get_madvise_hugepage as get; "
+            "from labkit._allocator import tune_for_log; before = get(); tune_for_log(sys.argv[1]); "
+            "print(before, get())")
+    clean = {k: v for k, v in os.environ.items() if not k.startswith(("MALLOC_", "LABKIT_TUNE", "NUMPY_MADVISE"))}
+
+    def run(**env):
+        return subprocess.run([sys.executable, "-c", code, str(big)], env={**clean, **env}, capture_output=True,
+                              text=True, check=True).stdout.split()
+
+    before, after = run()
+    if before == "False":
+        pytest.skip("numpy does not ask for huge pages on this kernel")
+    assert after == "False"
+    assert run(NUMPY_MADVISE_HUGEPAGE="1") == ["True", "True"]  # the user's choice stands
+    assert run(LABKIT_TUNE_MALLOC="0") == ["True", "True"]

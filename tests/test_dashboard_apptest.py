@@ -134,7 +134,8 @@ def test_explorer_page_reads_like_a_lab_report(app):
     chart = [c for c in app.get("plotly_chart") if c.key == "explorer_chart"]
     assert len(chart) == 1
     fig = json.loads(chart[0].proto.spec)
-    assert all(len(t["x"]) <= 5000 for t in fig["data"] if t.get("mode") == "lines")  # downsampled for display
+    lines = [len(t["x"]) for t in fig["data"] if t.get("mode") == "lines"]
+    assert max(lines) <= 2500 < 89_953  # downsampled for display: 2,500 points a trace by default
     legends = {t.get("legend", "legend") for t in fig["data"]}
     assert len(legends) == 8  # one legend per panel, back pressure in its own
     assert fig["layout"]["xaxis8"]["title"]["text"] == "elapsed time [h]"

@@ -105,7 +105,9 @@ def _duration(seconds):
     return f"{fmt_sig(seconds / 60.0, 3)} min" if seconds < 3600 else f"{fmt_sig(seconds / 3600.0, 3)} h"
 
 
-max_points = st.sidebar.slider("points per trace (display only)", 1000, 5000, 5000, step=500,
+#: 2,500 points = 1,250 min/max pairs per trace: about one pair per pixel across a wide panel, so the
+#: envelope drawn is the one 5,000 would draw, at about half the browser's drawing time
+max_points = st.sidebar.slider("points per trace (display only)", 1000, 5000, 2500, step=500,
                                help="series are downsampled (min/max per bucket) for drawing; "
                                     "every statistic uses every record")
 key = f"{run['sha256']}|{run['config_json']}|{run['column_map_json']}|{run.get('viscosity')}|{run.get('salinity')}"
