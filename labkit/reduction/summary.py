@@ -20,7 +20,7 @@ from .qc_base import finding
 from .stages import Segment
 
 __all__ = ["HoldWindow", "STAGE_COLUMN_PROVIDERS", "register_stage_columns", "summarise_stages",
-           "STAGE_VARIABLES", "window_bounds"]
+           "STAGE_VARIABLES", "window_bounds", "all_finite"]
 
 #: Per-record variables a summary may use (those present are handed to the providers).
 STAGE_VARIABLES = ("closure_stress", "temperature", "viscosity", "pack_width", "width_1", "width_2",
@@ -70,9 +70,23 @@ class HoldWindow:
         return self.cache["rates_sorted"]
 
 
+def all_finite(x) -> bool:
+    """True when every value of ``x`` is finite, in one pass: a NaN or an infinity makes the sum
+    NaN or infinite (and so may an overflow of large finite values: then False, to be safe)."""
+    if x.size == 0:
+        return False
+    with np.errstate(over="ignore", invalid="ignore"):
+        return bool(np.isfinite(np.add.reduce(x)))
+
+
 def _nan_stats(x):
     """Mean, sample std and count of the finite values; never inf (values near the float limit
     are scaled first, so the sums cannot overflow)."""
+    if all_finite(x):  # the usual window: no copy of its finite values
+        with np.errstate(over="ignore", invalid="ignore"):
+            m, s = float(x.mean()), float(x.std(ddof=1)) if x.size > 1 else 0.0
+        if np.isfinite(m) and np.isfinite(s):
+            return m, s, int(x.size)
     x = x[np.isfinite(x)]
     if x.size == 0:
         return np.nan, np.nan, 0

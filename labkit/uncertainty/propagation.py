@@ -50,7 +50,12 @@ def effective_sample_size(x):
     scale = float(np.abs(x).max())
     if not np.isfinite(scale) or scale == 0.0:
         return float(n), 0.0
-    y = x / scale  # r1 does not depend on the scale; this keeps the sums finite
+    return _ess_scaled(x / scale)  # r1 does not depend on the scale; this keeps the sums finite
+
+
+def _ess_scaled(y):
+    """:func:`effective_sample_size` of finite values ``y`` already divided by their largest magnitude."""
+    n = y.size
     d = y - y.mean()
     c0 = _dot(d, d)
     if c0 == 0.0:
@@ -63,14 +68,17 @@ def effective_sample_size(x):
 def type_a(x):
     """Type A standard uncertainty of the window mean: s / sqrt(n_eff); ``(mean, u, n, n_eff, r1)``."""
     x = np.asarray(x, dtype=float)
-    f = x[np.isfinite(x)]
+    with np.errstate(over="ignore", invalid="ignore"):  # a finite sum: every value finite, no copy needed
+        clean = x.size > 0 and bool(np.isfinite(np.add.reduce(x)))
+    f = x if clean else x[np.isfinite(x)]
     if f.size == 0:
         return np.nan, np.nan, 0, 0.0, np.nan
     if f.size == 1:
         return float(f[0]), 0.0, 1, 1.0, np.nan
-    n_eff, r1 = effective_sample_size(f)
     scale = float(np.abs(f).max()) or 1.0
     y = f / scale
+    # effective_sample_size(f), sharing the scaled values (the same scale, hence the same numbers)
+    n_eff, r1 = effective_sample_size(f) if f.size < 3 or not np.isfinite(scale) else _ess_scaled(y)
     return float(y.mean()) * scale, float(y.std(ddof=1) / np.sqrt(n_eff)) * scale, int(f.size), n_eff, r1
 
 

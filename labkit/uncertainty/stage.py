@@ -87,6 +87,11 @@ def stage_terms(m: dict, specs: Specs, mu_rel: float, dmu_dt: float) -> dict:
 
 def _finite_mean(x):
     x = np.asarray(x, dtype=float)
+    if x.size:
+        with np.errstate(over="ignore", invalid="ignore"):
+            m = float(x.mean())
+        if np.isfinite(m):  # every value finite (a NaN or inf would not give a finite mean): no copy
+            return m
     x = x[np.isfinite(x)]
     return float(x.mean()) if x.size else np.nan
 
