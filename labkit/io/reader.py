@@ -117,9 +117,10 @@ def _parse(src, layout, columns, kind, label, offset, skip_bad_rows):
     enc = "utf-8" if layout.encoding == "utf-8-sig" else layout.encoding
     if not skip_bad_rows:
         rows = _row_estimate(src, offset)
-        # by path (pandas' parallel reader, one piece) up to ONE_PIECE_ROWS; beyond, streamed in chunks of
-        # rows: at 9M records one piece by path was slower (6.9 against 5.7 s) and peaked at 3.3 GB, 1.6x the
-        # read-only baseline (pandas gathers its threads' pieces into new columns), chunks at 2.0 GB
+        # by path (pandas' parallel reader, one piece) up to ONE_PIECE_ROWS; beyond, a plain file in two
+        # halves of chunks at once (9M records: 3.8-4.1 s against 4.7-5.1 s streamed; one piece by path was
+        # slower still, 6.9 s, and peaked at 3.3 GB: pandas gathers its threads' pieces into new columns);
+        # gzip and uploads streamed in chunks of rows
         path = src.parser_path(enc)
         middle = src.split_point(offset) if path is not None and rows > ONE_PIECE_ROWS else None
         if middle is not None:  # two halves parsed at once while a thread hashes the file

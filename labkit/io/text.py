@@ -254,8 +254,8 @@ def read_halves(first, second, head_body, layout, columns, time_kind, label, enc
     try:
         head, head_suspects = read_fast(first, layout, columns, time_kind, label, encoding, capacity,
                                         one_piece=False, clock=clock, parts=parts)
-    except IngestError:
-        pass
+    except IngestError:  # the caller reads the whole body in order, which names the problem
+        head = None
     finally:
         if head is None:  # no use reading the second half
             second.raw.cancel()
