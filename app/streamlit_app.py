@@ -18,18 +18,19 @@ import support  # noqa: E402
 
 st.set_page_config(page_title="labkit", page_icon="🧪", layout="wide")
 user = support.require_login()  # stops with a sign-in page when authentication is on and nobody is signed in
-linked = False
+opened = False  # a run opened by this script run, from the sample preload or a link
 try:
-    support.preload_sample()
-    linked = support.open_linked_run()  # /explorer?run=sample, ?run=<catalog id>
+    opened = support.preload_sample()
+    opened = support.open_linked_run() or opened  # /explorer?run=sample, ?run=<catalog id>
 except Exception as exc:  # noqa: BLE001 - never a crash page
     support.show_error(exc)
-preloaded = support.current_run() is not None and (st.session_state.get("preload_done") or linked)
 
 views = support.VIEWS
+upload = st.Page(str(views / "upload.py"), title="Upload", icon="📤", default=True)
+explorer = st.Page(str(views / "explorer.py"), title="Run explorer", icon="📈")
 pages = [
-    st.Page(str(views / "upload.py"), title="Upload", icon="📤", default=not preloaded),
-    st.Page(str(views / "explorer.py"), title="Run explorer", icon="📈", default=bool(preloaded)),
+    upload,
+    explorer,
     st.Page(str(views / "validation.py"), title="Validation", icon="⚖️"),
     st.Page(str(views / "catalog.py"), title="Catalog", icon="🗂️"),
     st.Page(str(views / "product.py"), title="Product", icon="🏷️"),
@@ -37,6 +38,8 @@ pages = [
     st.Page(str(views / "benchmarks.py"), title="Benchmarks", icon="⏱️"),
 ]
 nav = st.navigation(pages)
+if opened and nav.url_path == upload.url_path:  # the address names no page (``/?run=12``): the run's explorer
+    st.switch_page(explorer, query_params=st.query_params.to_dict())
 with st.sidebar:
     run = support.current_run()
     if run:

@@ -261,12 +261,14 @@ def open_sample():
     st.session_state["run"] = run
 
 
-def preload_sample():
-    """``LABKIT_PRELOAD_SAMPLE=1`` (``labkit dashboard --sample``): process the sample run once per session."""
+def preload_sample() -> bool:
+    """``LABKIT_PRELOAD_SAMPLE=1`` (``labkit dashboard --sample``): make the sample the session's run, once per
+    session. Returns whether this call did."""
     if os.environ.get("LABKIT_PRELOAD_SAMPLE") != "1" or st.session_state.get("preload_done"):
-        return
+        return False
     st.session_state["preload_done"] = True
     open_sample()
+    return True
 
 
 #: the link parameter that names a run: ``?run=sample`` (the bundled sample) or ``?run=<catalog id>``
@@ -277,14 +279,12 @@ def open_linked_run() -> bool:
     """Open the run a link names (``/explorer?run=12``, ``?run=sample``) as the session's run.
 
     Acts once per session and value, so a run processed or opened later in the session stays the
-    current run while the link is still in the address bar. Returns whether a run was opened from
-    the link in this session. A value that names no run raises :class:`LabkitError` in plain words.
+    current run while the link is still in the address bar. Returns whether this call opened a run.
+    A value that names no run raises :class:`LabkitError` in plain words.
     """
     value = st.query_params.get(RUN_PARAMETER)
-    if not value:
-        return bool(st.session_state.get("linked_run"))
-    if st.session_state.get("linked_run") == value:
-        return True
+    if not value or st.session_state.get("linked_run") == value:
+        return False
     st.session_state["linked_run"] = value
     if value == "sample":
         open_sample()

@@ -102,7 +102,8 @@ def upload_and_open_explorer(driver, url, log_path, timeout=120):
 
     Returns ``{"process_s": ..., "explorer_s": ...}``: seconds from pressing
     "Process run" to the success message, and from clicking the explorer link
-    to every trace of its figure drawn next to the stage table.
+    to its QC and stage tables drawn, then its "Channels against time" view opened and every
+    trace of that figure drawn. The channel view is left open.
     """
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support import expected_conditions as EC
@@ -119,10 +120,23 @@ def upload_and_open_explorer(driver, url, log_path, timeout=120):
     link = wait.until(EC.element_to_be_clickable((By.XPATH, "//a[.//*[contains(text(),'Open the run explorer')]]")))
     t0 = time.perf_counter()
     link.click()
-    wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, "[data-testid='stDataFrame']")))
+    wait.until(lambda d: len(d.find_elements(By.CSS_SELECTOR, "[data-testid='stDataFrame']")) >= 2)
+    open_view(driver, "Channels against time", timeout)
     wait.until(lambda d: len(d.find_elements(By.CSS_SELECTOR, ".js-plotly-plot .scatterlayer .trace")) >= 7)
     explorer_s = time.perf_counter() - t0
     return {"process_s": process_s, "explorer_s": explorer_s}
+
+
+def open_view(driver, label, timeout=120):
+    """Click the explorer's view (tab) ``label`` and wait until it is the selected one."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support import expected_conditions as EC
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    tab = f"//*[@role='tab'][.//*[text()={label!r}]]"
+    wait = WebDriverWait(driver, timeout, poll_frequency=0.05)
+    wait.until(EC.element_to_be_clickable((By.XPATH, tab))).click()
+    wait.until(lambda d: d.find_element(By.XPATH, tab).get_attribute("aria-selected") == "true")
 
 
 def screenshot_dir(default) -> Path:

@@ -98,6 +98,7 @@ def test_installed_dashboard_starts_headless_with_the_sample(fresh_venv):
             import labkit.cli.dashboard as d
             os.environ["LABKIT_PRELOAD_SAMPLE"] = "1"
             at = AppTest.from_file(str(d.app_path()), default_timeout=120)
+            at.query_params["view"] = "Channels against time"  # the explorer's tab with the channel figure
             at.run()
             assert not at.exception, at.exception
             print(at.title[0].value)

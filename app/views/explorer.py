@@ -1,4 +1,5 @@
-"""Run explorer: the channels against time (downsampled for display), the stage table, QC findings."""
+"""Run explorer: the verdict strip and QC findings, then one of three views: the stage table, the stage values
+against closure stress with their uncertainty, or the channels against time (downsampled for display)."""
 import numpy as np
 import streamlit as st
 
@@ -27,6 +28,12 @@ PANELS = [
 LABELS = {q: c.label for q, c in LAB_COLUMNS.items()} | {"closure_stress": "Net closure stress",
                                                          "pore_pressure": "Back pressure", "differential_pressure": "Δp"}
 _COLOURS = ["#1f4e79", "#c0504d", "#2e7d32", "#8e44ad"]
+#: the explorer's views, in tab order; the first opens by default, ``?view=<label>`` opens another
+VIEWS = ("Stages", "Against closure stress", "Channels against time")
+VIEW_PARAMETER = "view"
+#: 2,500 points = 1,250 min/max pairs per trace: about one pair per pixel across a wide panel, so the
+#: envelope drawn is the one 5,000 would draw, at about half the browser's drawing time
+DEFAULT_POINTS = 2500
 
 
 def time_axis(seconds):
@@ -127,45 +134,54 @@ def _duration(seconds):
     return f"{fmt_sig(seconds / 60.0, 3)} min" if seconds < 3600 else f"{fmt_sig(seconds / 3600.0, 3)} h"
 
 
-#: 2,500 points = 1,250 min/max pairs per trace: about one pair per pixel across a wide panel, so the
-#: envelope drawn is the one 5,000 would draw, at about half the browser's drawing time
-max_points = st.sidebar.slider("points per trace (display only)", 1000, 5000, 2500, step=500,
-                               help="series are downsampled (min/max per bucket) for drawing; "
-                                    "every statistic uses every record")
 key = f"{run['sha256']}|{run['config_json']}|{run['column_map_json']}|{run.get('viscosity')}|{run.get('salinity')}|{run.get('decimal')}"
-fig = channel_figure(key, result, max_points, units.system, units.width_unit)
 n = result.metadata["row_count"]
 
 panels.show_verdicts(result, units)
 
-st.subheader("Stages")
-try:
-    rule = averaging_rule(result)
-except Exception as exc:  # noqa: BLE001
-    support.show_error(exc)
-    rule = "window statistics as configured"
-st.caption(f"{plural(len(result.stages), 'hold')} from {plural(n, 'record')}; {rule}. "
-           f"Viscosity: {plain(result.metadata.get('viscosity_method'))}.")
-panels.show_stage_table(result.stages, units)
+# Three views of the run; only the open one is built and sent (a link opens one with ``&view=...``)
+stage_view, stress_view, channel_view = st.tabs(list(VIEWS), key=VIEW_PARAMETER, on_change="rerun",
+                                                bind="query-params")
+if stage_view.open:
+    with stage_view:
+        try:
+            rule = averaging_rule(result)
+        except Exception as exc:  # noqa: BLE001
+            support.show_error(exc)
+            rule = "window statistics as configured"
+        st.caption(f"{plural(len(result.stages), 'hold')} from {plural(n, 'record')}; {rule}. "
+                   f"Viscosity: {plain(result.metadata.get('viscosity_method'))}.")
+        panels.show_stage_table(result.stages, units)
 
-if "permeability_D_u" in result.stages.columns:  # labkit.uncertainty: error bars and the budget
-    from labkit.present.display import budget_table
-    from labkit.present.uncertainty import budget_cells, budget_rows
+if stress_view.open:
+    with stress_view:
+        has_u = "permeability_D_u" in result.stages.columns  # labkit.uncertainty: error bars and the budget
+        st.caption("Stage means with their expanded uncertainty U95 (k from the effective degrees of freedom; no bar "
+                   "where ν_eff < 2); conditioning stages drawn apart." if has_u else
+                   "Stage means; this run has no uncertainty evaluation, so no error bars.")
+        c = st.columns(2)
+        permeability_fig, conductivity_fig = stress_figures(key, result.stages, units.system, units.width_unit)
+        c[0].plotly_chart(permeability_fig, width="stretch", key="uncertainty_chart", config={"displaylogo": False})
+        c[1].plotly_chart(conductivity_fig, width="stretch", key="uncertainty_conductivity_chart",
+                          config={"displaylogo": False})
+        if has_u:
+            from labkit.present.display import budget_table
+            from labkit.present.uncertainty import budget_cells, budget_rows
 
-    st.subheader("Uncertainty")
-    st.caption("Stage means with their expanded uncertainty U95 (k from the effective degrees of freedom; no bar "
-               "where ν_eff < 2); conditioning stages drawn apart.")
-    c = st.columns(2)
-    permeability_fig, conductivity_fig = stress_figures(key, result.stages, units.system, units.width_unit)
-    c[0].plotly_chart(permeability_fig, width="stretch", key="uncertainty_chart", config={"displaylogo": False})
-    c[1].plotly_chart(conductivity_fig, width="stretch", key="uncertainty_conductivity_chart",
-                      config={"displaylogo": False})
-    st.dataframe(budget_table(budget_cells(r, units) for r in budget_rows(result.qc)), hide_index=True, width="stretch", key="budget_table")
+            st.markdown("**Uncertainty budget**")
+            st.dataframe(budget_table(budget_cells(r, units) for r in budget_rows(result.qc)), hide_index=True,
+                         width="stretch", key="budget_table")
 
-st.subheader("Channels against time")
-st.caption("Green bands: detected holds. Red crosses: records flagged by QC; dotted red lines: the first "
-           "record of each QC warning.")
-st.plotly_chart(fig, width="stretch", key="explorer_chart", config={"displaylogo": False})
+if channel_view.open:
+    with channel_view:
+        st.caption("Green bands: detected holds. Red crosses: records flagged by QC; dotted red lines: the first "
+                   "record of each QC warning.")
+        max_points = st.slider("points per trace (display only)", 1000, 5000, DEFAULT_POINTS, step=500,
+                               key="max_points",
+                               help="series are downsampled (min/max per bucket) for drawing; "
+                                    "every statistic uses every record")
+        fig = channel_figure(key, result, max_points, units.system, units.width_unit)
+        st.plotly_chart(fig, width="stretch", key="explorer_chart", config={"displaylogo": False})
 
 st.subheader("Downloads")
 
@@ -207,3 +223,10 @@ else:
 cols[2].download_button(f"stages.csv + {units.system} columns", data=stages_csv,
                         file_name=f"stages_{units.system}.csv", mime="text/csv", key="dl_stages_units",
                         help="every contract column, plus each value in the display units under its human header")
+
+# The page is sent; the figures of the views not open are built now (once per server and run), so that
+# opening one waits only for the browser.
+if not stress_view.open:
+    stress_figures(key, result.stages, units.system, units.width_unit)
+if not channel_view.open:
+    channel_figure(key, result, DEFAULT_POINTS, units.system, units.width_unit)

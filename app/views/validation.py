@@ -21,12 +21,25 @@ units = support.display_units()
 from labkit.models import datasets  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from labkit.present.display import comparison_lines, fmt_value, mark, status_style, validation_rows, verdicts  # noqa: E402,E501
+from labkit.present.display import (comparison_lines, fmt_value, mark, split_validation_rows, status_style,  # noqa: E402
+                                    validation_rows, verdicts)
 from labkit.present.figures import difference_figure, stress_figure  # noqa: E402
 from labkit.workflows import calibrate_model, validate  # noqa: E402
 from labkit.workflows.validate import model_parameters, validation_report_html  # noqa: E402
 
 stages = result.stages
+
+
+def show_validation_tables(rows, key):
+    """The validation rows as two tables, the differences against the tolerance and then V&V 20, so that
+    neither scrolls sideways in a 1,280-pixel-wide window, each whole up to 30 rows; keys ``key`` and
+    ``key + "_vv20"``."""
+    differences, consistency = split_validation_rows(rows)
+    for part, k, head in ((differences, key, "**Differences** (measured − model; relative to the model)"),
+                          (consistency, f"{key}_vv20", "**V&V 20** (E = model − measured, against u_val)")):
+        st.markdown(head)
+        st.dataframe(pd.DataFrame(part).style.map(status_style) if part else part, hide_index=True,
+                     width="stretch", key=k, height="content" if len(part) <= 30 else "auto")  # every point in view
 
 
 def show_verdicts(outcome):
@@ -182,8 +195,7 @@ def dem_section():
     rows = validation_rows(outcome.table(), units, comparison.tolerance, comparison.coverage)
     rows = [{k: v for k, v in r.items() if k != "Model"} for r in rows]
     if rows:
-        st.dataframe(pd.DataFrame(rows).style.map(status_style), hide_index=True, width="stretch",
-                     key="dem_val_table")
+        show_validation_tables(rows, key="dem_val_table")
 
 models_tab, dem_tab = st.tabs(["Models", "Permeability from a DEM packing"])
 with dem_tab:  # first: a stop in the models tab (an upload not made yet) must not hide this tab
@@ -298,14 +310,15 @@ with models_tab:
     if with_rows:
         cols[1].plotly_chart(difference_figure(with_rows, units=units), width="stretch", key="val_diff")
 
-    st.subheader("Differences (measured − model; relative to the model) and V&V 20 (E = model − measured)")
+    st.subheader("Points compared")
     table = outcome.table()
     shown = validation_rows(table, units, tolerance / 100.0, coverage)
     if len(outcome.comparisons) == 1:  # one model: its name is in the verdicts above, not in every row
         shown = [{k: v for k, v in r.items() if k != "Model"} for r in shown]
-    st.dataframe(pd.DataFrame(shown).style.map(status_style) if shown else shown, hide_index=True, width="stretch",
-                 key="val_table")
-    st.caption("Measured ± u: the stage value and u_measured (k = 1). E = model − measured and u_val = "
+    show_validation_tables(shown, key="val_table")
+    st.caption("Measured ± u: the stage value and u_measured (k = 1); †: a model value interpolated between the "
+               "model's own points. Difference: measured − model in the row's unit; Difference [%]: relative to the "
+               "model value. E = model − measured and u_val = "
                "√(u_measured² + u_model²) (ASME V&V 20); validation.csv keeps every column at full precision.")
 
     st.subheader("Downloads")

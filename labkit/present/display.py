@@ -40,7 +40,7 @@ __all__ = ["UNIT_SYSTEMS", "DisplayUnit", "Units", "round_shown", "STORED_DIGITS
            "settings_path", "load_settings", "save_settings", "resolve_units", "SIG_FIGS", "COLUMN_QUANTITY", "STAGE_TABLE_COLUMNS",
            "STATUS_MARKS", "STATUS_COLOURS", "status_style", "budget_table", "mark", "check_label", "qc_counts", "qc_verdict", "qc_rows", "findings_text",
            "stages_verdict", "uncertainty_verdict", "reported_permeability_notes", "comparison_lines",
-           "validation_rows", "compare_rows", "groups_rows", "side_by_side_rows", "spread_rows"]
+           "INTERPOLATED_MARK", "validation_rows", "split_validation_rows", "compare_rows", "groups_rows", "side_by_side_rows", "spread_rows"]
 
 UNIT_SYSTEMS = ("field", "si")
 INCH = 0.0254
@@ -683,9 +683,14 @@ def _unit_of(units, quantity, unit):
     return units.unit(quantity).unit if quantity in LAB_COLUMNS else fmt_unit(unit)
 
 
+#: marks a model value interpolated between the model's own points (validation.csv: ``interpolated``)
+INTERPOLATED_MARK = " †"
+
+
 def validation_rows(table, units: Units | None = None, tolerance=None, coverage=None) -> list[dict]:
     """validation.csv as a table to read: stresses to their figures, values in the display ``units``,
-    measured ``value ± u``, verdicts as ✓ / ✗, the V&V 20 columns under human headers."""
+    measured ``value ± u``, a model value interpolated between the model's points marked
+    :data:`INTERPOLATED_MARK`, verdicts as ✓ / ✗, the V&V 20 columns under human headers."""
     units = units or Units()
     within = f"Within ±{100 * tolerance:g} %" if tolerance is not None else "Within tolerance"
     consistent = f"Consistent (|E| ≤ {coverage:g} u_val)" if coverage is not None else "Consistent (V&V 20)"
@@ -702,17 +707,38 @@ def validation_rows(table, units: Units | None = None, tolerance=None, coverage=
             "Stage": "–" if not _finite(r.get("stage")) else f"{int(r['stage']):,}",
             "Unit": _unit_of(units, q, r.get("unit", "")),
             "Measured ± u": fmt_value(q if q in LAB_COLUMNS else "ratio", measured, u_shown),
-            "Model value": _table_value(units, q, r["model"]),
+            "Model value": _table_value(units, q, r["model"]) + (INTERPOLATED_MARK if r.get("interpolated") else ""),
             "Difference": _table_value(units, q, r["abs_diff"], spread=True),
-            "Relative difference [%]": fmt_sig(r["rel_diff_percent"], 3),
+            "Difference [%]": fmt_sig(r["rel_diff_percent"], 3),
             within: mark(r.get("within_tolerance")),
             "E = model − measured": _table_value(units, q, r.get("comparison_error"), spread=True),
             "u_val": _table_value(units, q, r.get("u_val"), spread=True),
             "|E| / u_val": fmt_sig(abs(float(r["normalised_error"])), 3) if _finite(r.get("normalised_error")) else "–",
             consistent: mark(r.get("consistent")),
-            "Interpolated": "yes" if r.get("interpolated") else "no",
         })
     return rows
+
+
+#: the columns :func:`validation_rows` gives that say which point it is; both halves of
+#: :func:`split_validation_rows` start with them
+_POINT_COLUMNS = ("Model", "Quantity", "Stage", "Unit")
+#: the V&V 20 columns of :func:`validation_rows` (and the one whose header begins "Consistent")
+_VV20_COLUMNS = ("E = model − measured", "u_val", "|E| / u_val")
+
+
+def split_validation_rows(rows: list[dict]) -> tuple[list[dict], list[dict]]:
+    """:func:`validation_rows` as two narrower tables, one per verdict: the differences against the
+    tolerance, and V&V 20's E against u_val. Each row of either starts with the point's model,
+    quantity, closure stress, stage and unit."""
+    def point(key):
+        return key in _POINT_COLUMNS or key.startswith("Closure stress")
+
+    def vv20(key):
+        return key in _VV20_COLUMNS or key.startswith("Consistent")
+
+    differences = [{k: v for k, v in r.items() if not vv20(k)} for r in rows]
+    consistency = [{k: v for k, v in r.items() if point(k) or vv20(k)} for r in rows]
+    return differences, consistency
 
 
 #: compare.csv quantity columns -> their quantity

@@ -169,7 +169,7 @@ def _difference_rows(sub, q, units):
                f"Measured [{unit}]": fmt_value(q, units.from_column(col, r["measured"])),
                f"Model [{unit}]": fmt_value(q, units.from_column(col, r["model"])),
                f"Difference [{unit}]": fmt_value(q, units.from_column(spread, r["abs_diff"])),
-               "Relative difference [%]": f"{r['rel_diff_percent']:.1f}",
+               "Difference [%]": f"{r['rel_diff_percent']:.1f}",
                "Interpolated": "yes" if r["interpolated"] else "no",
                "Within tolerance": "yes" if r["within_tolerance"] else "no"}
         for key, label in (("u_measured", "u measured"), ("u_model", "u model"), ("u_val", "u val")):

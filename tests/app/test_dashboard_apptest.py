@@ -141,8 +141,13 @@ def test_explorer_page_reads_like_a_lab_report(app):
     stages = frame(app, "Stage")
     assert list(stages["Closure stress [psi]"]) == ["290", "2,000", "4,000", "6,000", "8,000", "10,000"]
     assert "Conductivity [mD·ft]" in stages.columns and "6 holds from 89,953 records" in app.caption[0].value
+    assert [t.label for t in app.tabs] == ["Stages", "Against closure stress", "Channels against time"]
+    assert not app.get("plotly_chart")  # only the open view is sent: the stage table, no figure
+    app.session_state["view"] = "Channels against time"  # the tab, as a click or ?view= chooses it
+    app.run()
+    assert not app.exception and not app.error
     chart = [c for c in app.get("plotly_chart") if c.key == "explorer_chart"]
-    assert len(chart) == 1
+    assert len(chart) == 1 and not [d for d in app.dataframe if "Closure stress [psi]" in d.value.columns]
     fig = json.loads(chart[0].proto.spec)
     lines = [len(t["x"]) for t in fig["data"] if t.get("mode") == "lines"]
     assert max(lines) <= 2500 < 89_953  # downsampled for display: 2,500 points a trace by default
@@ -150,6 +155,7 @@ def test_explorer_page_reads_like_a_lab_report(app):
     assert len(legends) == 8  # one legend per panel, back pressure in its own
     assert fig["layout"]["xaxis8"]["title"]["text"] == "elapsed time [h]"
     assert len(app.get("download_button")) == 3  # report.html, report.pdf, stages.csv with display columns
+    app.session_state["view"] = "Stages"
     app.selectbox(key="units_system").set_value("si").run()
     stages = frame(app, "Stage")
     assert "Closure stress [MPa]" in stages.columns and stages["Closure stress [MPa]"].iloc[1] == "13.8"
@@ -234,14 +240,20 @@ def dashboard_validation(app, model):
 
 
 def assert_same_rows(shown, written):
-    """The page's table is the CLI's validation.csv, row by row, formatted for reading (same rows,
-    beta included, same order): each cell is the display rule applied to the file's value."""
-    from labkit.present.display import Units, validation_rows
+    """The page's two tables (differences, V&V 20) are the CLI's validation.csv, row by row, formatted
+    for reading (same rows, beta included, same order): each cell is the display rule applied to the
+    file's value, and together they hold every column of :func:`validation_rows`."""
+    from labkit.present.display import Units, split_validation_rows, validation_rows
 
-    expected = pd.DataFrame(validation_rows(written, Units(), 0.10, 2.0)).drop(columns="Model", errors="ignore")
-    assert len(shown) == len(written)
-    if len(written):  # one model: its name is in the verdicts, not in every row
-        pd.testing.assert_frame_equal(shown.reset_index(drop=True).astype(str), expected.astype(str))
+    rows = [{k: v for k, v in r.items() if k != "Model"}  # one model: its name is in the verdicts, not in every row
+            for r in validation_rows(written, Units(), 0.10, 2.0)]
+    assert len(shown) == 2 and all(len(s) == len(written) for s in shown)
+    if len(written):
+        for page, expected in zip(shown, split_validation_rows(rows)):
+            pd.testing.assert_frame_equal(page.reset_index(drop=True).astype(str), pd.DataFrame(expected).astype(str))
+        assert set(shown[0].columns) | set(shown[1].columns) == set(rows[0])
+        assert {"Measured ± u", "Within ±10 %"} <= set(shown[0].columns) and "u_val" not in shown[0].columns
+        assert {"Quantity", "Closure stress [psi]", "u_val", "Consistent (|E| ≤ 2 u_val)"} <= set(shown[1].columns)
 
 
 #: every sample against every bundled model (each sample processed once for the module, then one rerun a
@@ -258,8 +270,8 @@ def test_validation_page_shows_the_clis_validation_csv(processed_samples, tmp_pa
     written, printed = cli_validation(run, model, tmp_path / "validation", capsys)
     dashboard_validation(app, model)
     shown_tables = [d.value for d in app.dataframe]
-    assert len(shown_tables) == 1  # no calibration made: the one table is the validation table
-    assert_same_rows(shown_tables[0], written)
+    assert len(shown_tables) == 2  # no calibration made: the validation tables only
+    assert_same_rows(shown_tables, written)
     shown_lines = [text(line) for m in app.markdown for line in m.value.split("\n")]
     shown_lines = [line[2:] for line in shown_lines if line.startswith(("- left out:", "- note:"))]
     assert shown_lines == [line for line in printed if line.startswith(("left out:", "note:"))]
@@ -435,7 +447,7 @@ def test_preloaded_sample_opens_on_the_explorer(tmp_path, monkeypatch):
     at.run()
     assert not at.exception
     assert text(at.title[0].value) == "Run explorer: synthetic_run.tsv.gz"
-    assert len([c for c in at.get("plotly_chart") if c.key == "explorer_chart"]) == 1
+    assert frame(at, "Closure stress [psi]")["Closure stress [psi]"].tolist()[-1] == "10,000"
 
 
 @pytest.mark.slow
@@ -600,6 +612,8 @@ def test_upload_shows_the_verdicts_and_the_stage_table_and_the_sidebar_names_the
     qc = frame(app, "Measured against criterion")
     pore = qc.loc[qc["Check"] == "Pore pressure", "Measured against criterion"].iloc[0]
     assert "MPa" in pore and "psi" not in pore  # QC text in the chosen unit system
+    app.session_state["view"] = "Against closure stress"
+    app.run()
     budget = frame(app, "ν_eff")
     assert "None" not in budget.to_string() and any(c.endswith("[% of u²]") for c in budget.columns)
 

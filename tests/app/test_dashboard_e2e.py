@@ -16,23 +16,24 @@ def test_upload_full_sample_log_shows_stage_table_and_plot(tmp_path):
         f"headless Chromium not found ({dd.CHROMIUM}, {dd.CHROMEDRIVER}): install Debian's chromium and "
         "chromium-driver (.ci/run does), or set LABKIT_SKIP_BROWSER=1 to skip on purpose")
     from selenium.webdriver.common.by import By
+    from selenium.webdriver.support import expected_conditions as EC
+    from selenium.webdriver.support.ui import WebDriverWait
 
     downloads = tmp_path / "downloads"
     downloads.mkdir()
     with dd.streamlit_server(tmp_path / "data") as url, dd.chromium(download_dir=downloads) as driver:
         timings = dd.upload_and_open_explorer(driver, url, dd.ROOT / "sample_data" / "synthetic_run.tsv.gz")
-        page = driver.find_element(By.TAG_NAME, "body").text
+        page = driver.find_element(By.TAG_NAME, "body").text  # the channel view is open
         assert "Run explorer: synthetic_run.tsv.gz" in page and "SYNTHETIC DATA" in page
-        assert "6 holds from 89,953 records" in page
-        assert driver.find_elements(By.CSS_SELECTOR, "[data-testid='stDataFrame']")
+        assert driver.find_elements(By.CSS_SELECTOR, "[data-testid='stDataFrame']")  # the QC table, above the views
         traces = driver.find_elements(By.CSS_SELECTOR, ".js-plotly-plot .scatterlayer .trace")
         assert len(traces) >= 7
         assert "Traceback" not in page
-        # validation against the bundled DEM results, then the report built on download
-        from selenium.webdriver.support import expected_conditions as EC
-        from selenium.webdriver.support.ui import WebDriverWait
-
+        dd.open_view(driver, "Stages")
+        dd.wait_for_text(driver, "6 holds from 89,953 records")
         wait = WebDriverWait(driver, 180)
+        wait.until(lambda d: not d.find_elements(By.CSS_SELECTOR, ".js-plotly-plot"))  # only the open view is drawn
+        # validation against the bundled DEM results, then the report built on download
         wait.until(EC.element_to_be_clickable((By.XPATH, "//a[contains(., 'Validation')]"))).click()
         wait.until(EC.element_to_be_clickable((By.XPATH, "//label[contains(., 'thesis-dem')]"))).click()
         wait.until(EC.presence_of_element_located((By.XPATH, "//*[contains(text(), 'PASS against thesis-dem')]")))
@@ -62,6 +63,33 @@ def test_bad_upload_shows_a_message_not_a_crash(tmp_path):
         wait.until(EC.presence_of_element_located((By.XPATH, "//*[contains(text(),'binary data, not a text log')]")))
         body = driver.find_element(By.TAG_NAME, "body").text
         assert "Traceback" not in body and "notalog.csv" in body
+
+
+def test_a_link_opens_the_explorer_and_names_its_view(tmp_path):
+    """``/explorer?run=sample`` opens the explorer itself (no "page not found" on the way), the address then names
+    the run's catalog id, and a link with ``&view=`` opens that view."""
+    assert dd.browser_available()
+    from urllib.parse import parse_qs, urlparse
+
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    with dd.streamlit_server(tmp_path / "data") as url, dd.chromium() as driver:
+        wait = WebDriverWait(driver, 180)
+        driver.get(f"{url}/explorer?run=sample")
+        dd.wait_for_text(driver, "holds from 89,953 records")  # the Stages view, the one a link opens
+        wait.until(lambda d: parse_qs(urlparse(d.current_url).query).get("run") == ["1"])
+        assert urlparse(driver.current_url).path == "/explorer"
+        assert not driver.find_elements(By.CSS_SELECTOR, "[data-testid='stDialog']")
+        dd.open_view(driver, "Against closure stress")
+        wait.until(lambda d: parse_qs(urlparse(d.current_url).query).get("view") == ["Against closure stress"])
+        link = driver.current_url.replace("Against+closure+stress", "Channels+against+time")
+        driver.get(link)  # a new session from a link that names a view
+        wait.until(lambda d: len(d.find_elements(By.CSS_SELECTOR, ".js-plotly-plot .scatterlayer .trace")) >= 7)
+        assert driver.find_element(By.XPATH, "//*[@role='tab'][@aria-selected='true']").text == "Channels against time"
+        body = driver.find_element(By.TAG_NAME, "body").text
+        assert "Traceback" not in body and "holds from 89,953 records" not in body
+        assert not driver.find_elements(By.CSS_SELECTOR, "[data-testid='stDialog']")
 
 
 def test_table7_with_its_configuration_gives_the_cli_permeability(tmp_path):

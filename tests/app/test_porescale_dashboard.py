@@ -12,7 +12,7 @@ import pytest
 from streamlit.testing.v1 import AppTest
 
 from labkit.models.porescale.registry import INSTALL_HINT, METHOD_REGISTRY
-from labkit.present.display import Units, display_table, validation_rows
+from labkit.present.display import Units, display_table, split_validation_rows, validation_rows
 from repo_paths import APP, SAMPLE
 
 LOG, CONFIG = SAMPLE / "multirate_holds.tsv", SAMPLE / "multirate_holds.toml"
@@ -48,7 +48,7 @@ def keyed(elements, key):
 
 
 def dem_tables(at):
-    """The DEM tab's tables: ``[curve table, validation table]`` once computed."""
+    """The DEM tab's tables: ``[curve table, differences, V&V 20]`` once computed."""
     tab = next(t for t in at.tabs if t.label == "Permeability from a DEM packing")
     return [d.value for d in tab.dataframe]
 
@@ -89,7 +89,7 @@ def test_the_dem_tab_shows_the_clis_curve_and_the_clis_validation(page, tmp_path
     n = len(cli_curve)
     assert bar.value == 100 and bar.text.startswith(f"{n}/{n} closure stresses")
 
-    shown, rows = dem_tables(page)
+    shown, differences, consistency = dem_tables(page)
     assert len(shown) == n
     for header, column in zip(shown.columns, CURVE_COLUMNS):
         assert [number(c) for c in shown[header]] == pytest.approx(cli_curve[column].tolist(), rel=5e-3), header
@@ -98,9 +98,11 @@ def test_the_dem_tab_shows_the_clis_curve_and_the_clis_validation(page, tmp_path
     expected = pd.DataFrame(display_table(cli_curve, Units(), columns=CURVE_COLUMNS))
     pd.testing.assert_frame_equal(shown.astype(str), expected.astype(str))
 
-    assert len(written) and len(rows) == len(written)
-    expected = pd.DataFrame(validation_rows(written, Units(), 0.10, 2.0)).drop(columns="Model")
-    pd.testing.assert_frame_equal(rows.reset_index(drop=True).astype(str), expected.astype(str))
+    assert len(written) and len(differences) == len(consistency) == len(written)
+    expected = split_validation_rows([{k: v for k, v in r.items() if k != "Model"}
+                                      for r in validation_rows(written, Units(), 0.10, 2.0)])
+    for page_rows, cli_rows in zip((differences, consistency), expected):
+        pd.testing.assert_frame_equal(page_rows.reset_index(drop=True).astype(str), pd.DataFrame(cli_rows).astype(str))
 
     def recomputed(*args, **kwargs):
         raise ModelDataError("the permeability was computed again")

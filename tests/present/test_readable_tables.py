@@ -5,9 +5,10 @@ import re
 import pandas as pd
 import pytest
 
-from labkit.present.display import (STATUS_MARKS, Units, budget_table, compare_rows, comparison_lines, findings_text,
+from labkit.present.display import (INTERPOLATED_MARK, STATUS_MARKS, Units, budget_table, compare_rows, comparison_lines, findings_text,
                                     groups_rows, mark, qc_rows, qc_verdict, reported_permeability_notes,
-                                    side_by_side_rows, stages_verdict, status_style, validation_rows)
+                                    side_by_side_rows, split_validation_rows, stages_verdict, status_style,
+                                    validation_rows)
 from labkit.present.figures import stress_axis_range, stress_figure
 
 _NUMBER = re.compile(r"-?\d[\d,]*(?:\.\d+)?")
@@ -26,7 +27,7 @@ def assert_readable(rows):
     assert rows
     for row in rows:
         for header, cell in row.items():
-            cell = str(cell)
+            cell = str(cell).removesuffix(INTERPOLATED_MARK)
             assert cell != "None" and cell != "nan", (header, cell)
             if " ± " in cell:
                 u = _NUMBER.findall(cell.split(" ± ")[1])
@@ -92,6 +93,14 @@ def test_validation_rows_have_the_beta_rows_and_marks(multirate):
     assert [r["Closure stress [psi]"] for r in rows[:2]] == ["2,000", "2,000"]
     assert rows[4]["Closure stress [psi]"] == "6,000"  # 5999.99 in the file
     assert_readable(rows)
+    differences, consistency = split_validation_rows(rows)
+    point = ["Model", "Quantity", "Closure stress [psi]", "Stage", "Unit"]
+    assert list(differences[0]) == point + ["Measured ± u", "Model value", "Difference", "Difference [%]",
+                                            "Within ±10 %"]
+    interpolated = [r["Model value"].endswith(INTERPOLATED_MARK) for r in rows]
+    assert interpolated == table["interpolated"].astype(bool).tolist()
+    assert list(consistency[0]) == point + ["E = model − measured", "u_val", "|E| / u_val", "Consistent (|E| ≤ 2 u_val)"]
+    assert [{**d, **c} for d, c in zip(differences, consistency)] == rows  # every cell in one of the two
 
 
 @pytest.mark.slow  # processes the multi-rate sample (module fixture)

@@ -286,6 +286,7 @@ def test_dashboard_explorer_shows_error_bars_and_the_budget(tmp_path, monkeypatc
     at.run()
     next(b for b in at.button if b.label == "Load the bundled sample run").click().run()
     next(b for b in at.button if b.label == "Process run").click().run()
+    at.session_state["view"] = "Against closure stress"  # the explorer's tab with the error bars
     at.switch_page("views/explorer.py").run()
     assert not at.exception and not at.error
     chart = next(c for c in at.get("plotly_chart") if c.key == "uncertainty_chart")
