@@ -146,17 +146,31 @@ def one_repeat(log: Path) -> dict:
     return out
 
 
+def cpu_times():
+    """The machine's CPU times (user ... steal) from /proc/stat, or None off Linux."""
+    try:
+        with open("/proc/stat") as f:
+            return [int(x) for x in f.readline().split()[1:9]]
+    except OSError:
+        return None
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     log = ROOT / "sample_data" / "synthetic_run.tsv.gz"
-    load_before = os.getloadavg()
+    load_before, cpu_before = os.getloadavg(), cpu_times()
     rows = [one_repeat(log) for _ in range(args.repeat)]
+    cpu_after = cpu_times()
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     chromium = subprocess.run([dd.CHROMIUM, "--version"], capture_output=True, text=True).stdout.strip()
     print(f"{stamp}; {platform.machine()}, {os.cpu_count()} cores; {chromium}; {args.repeat} fresh servers; "
           f"load average before {load_before[0]:.2f}, after {os.getloadavg()[0]:.2f}")
+    if cpu_before and cpu_after:  # busy and stolen (taken by other guests of the host) shares of the run's CPU time
+        d = [a - b for a, b in zip(cpu_after, cpu_before)]
+        print(f"  CPU during the run: {100 * (sum(d) - d[3] - d[4]) / sum(d):.0f} % busy, "
+              f"{100 * d[7] / sum(d):.1f} % stolen by the host")
     for k in ("first_page_s", "layout_s", "layout_at_once_s", "process_s", "sample_explorer_s", "stress_view_s",
               "channel_view_s", "sample_explorer_cold_s"):
         v = sorted(r[k] for r in rows)
