@@ -7,11 +7,14 @@ from support import plain
 
 
 def show_verdicts(result, units):
-    """The verdict strip (QC, holds, uncertainty), every QC check, and the findings in one box."""
-    import pandas as pd
+    """The verdict strip (QC, holds, uncertainty) with the QC warnings, then every QC check and the notes."""
+    show_strip(result, units)
+    show_qc(result, units)
 
-    from labkit.present.display import (findings_text, qc_counts, qc_rows, qc_verdict, stages_verdict,
-                                        status_style, uncertainty_verdict)
+
+def show_strip(result, units):
+    """The verdict strip (QC, holds, uncertainty), and the QC warnings in one box under it."""
+    from labkit.present.display import findings_text, qc_counts, qc_verdict, stages_verdict, uncertainty_verdict
 
     from labkit.workflows.process import no_permeability_reason
 
@@ -27,18 +30,23 @@ def show_verdicts(result, units):
         f":blue-background[**Stages:** {plain(stages_verdict(result.stages))}]")
     strip[2].container(border=True, key="verdict_uncertainty").markdown(
         f":blue-background[**Uncertainty:** {plain(uncertainty_verdict(result.stages))}]")
+    warnings, _ = findings_text(result.qc, units)
+    if warnings:
+        st.warning(f"**{plural(len(warnings), 'QC warning')}**\n\n" + "\n".join(f"- {plain(w)}" for w in warnings))
+
+
+def show_qc(result, units):
+    """Every QC check against API RP 19D, its status marked and its measured value beside the criterion
+    (a static table: each row whole, the long criteria wrapped), then the QC notes."""
+    import pandas as pd
+
+    from labkit.present.display import findings_text, qc_rows, status_style
+
     st.subheader("QC against API RP 19D")
     rows = qc_rows(result.qc, units)
     frame = pd.DataFrame(rows, columns=["Status", "Check", "Measured against criterion"])
-    st.dataframe(frame.style.map(status_style, subset=["Status"]), hide_index=True, width="stretch",
-                 key="qc_table", height=36 * (len(rows) + 1) + 2,
-                 column_config={"Status": st.column_config.TextColumn("Status", width="small"),
-                                "Check": st.column_config.TextColumn("Check", width="medium"),
-                                "Measured against criterion": st.column_config.TextColumn(
-                                    "Measured against criterion", width="large")})
+    st.table(frame.style.map(status_style, subset=["Status"]), hide_index=True)
     warnings, notes = findings_text(result.qc, units)
-    if warnings:
-        st.warning(f"**{plural(len(warnings), 'QC warning')}**\n\n" + "\n".join(f"- {plain(w)}" for w in warnings))
     if notes:
         with st.expander(f"{plural(len(notes), 'note')}", expanded=not warnings):
             st.markdown("\n".join(f"- {plain(x)}" for x in notes))

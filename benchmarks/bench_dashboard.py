@@ -19,15 +19,15 @@ is cached between repeats.  Within a repeat:
     the first processing in this server, to the success message.
 ``sample_explorer_s``
     A new session in the same browser (a page load, as a reload or a second tab makes; the
-    browser's cache holds the dashboard's scripts from the explorer and its three views opened
+    browser's cache holds the dashboard's scripts from the explorer and its four views opened
     once before): from opening the sample's link ``/explorer?run=sample`` to the explorer drawn
-    (its title, the verdict strip, the QC table, and the view a link opens by default, the stage
-    table).  The server processed the sample once, for the first session; this one shares it.
-    Target: 3 s.
-``stress_view_s``, ``channel_view_s``
-    In that session, from clicking the explorer's "Against closure stress" tab to both of its
-    figures drawn, then from clicking "Channels against time" to every trace of the channel figure
-    drawn.  No target: a view is built only when it is opened.
+    (its title, the verdict strip, and the view a link opens by default, the stage table).  The
+    server processed the sample once, for the first session; this one shares it.  Target: 3 s.
+``qc_view_s``, ``stress_view_s``, ``channel_view_s``
+    In that session, from clicking the explorer's "QC" tab to its table of checks drawn, from
+    clicking "Against closure stress" to both of its figures drawn, then from clicking "Channels
+    against time" to every trace of the channel figure drawn.  No target: a view is built only
+    when it is opened.
 ``sample_explorer_cold_s``
     The same link in a second, fresh browser (new profile, empty cache).  No target of its own:
     it adds the download and first compilation of Streamlit's and plotly.js's scripts.
@@ -66,12 +66,10 @@ def click(driver, xpath, timeout=180):
 
 
 def explorer_drawn(driver):
-    """The explorer's title, verdict strip, QC table and stage table drawn (each table's canvas)."""
+    """The explorer's title, its verdict strip with text, and the stage table drawn (the grid's canvas)."""
     until(driver, EC.presence_of_element_located((By.XPATH, "//h1[contains(., 'Run explorer')]")))
-    until(driver, EC.presence_of_element_located((By.CSS_SELECTOR, ".st-key-verdict_qc")))
-    until(driver, lambda d: len(d.find_elements(By.CSS_SELECTOR, "[data-testid='stDataFrame'] canvas")) >= 2)
-    # the stage table, inside the views' tabs (their container carries the tabs' key, "view")
-    until(driver, EC.presence_of_element_located((By.CSS_SELECTOR, ".st-key-view [data-testid='stDataFrame'] canvas")))
+    until(driver, lambda d: "QC" in d.find_element(By.CSS_SELECTOR, ".st-key-verdict_qc").text)
+    until(driver, EC.presence_of_element_located((By.CSS_SELECTOR, dd.STAGE_TABLE)))
 
 
 def traces_drawn(driver, charts, traces):
@@ -80,8 +78,12 @@ def traces_drawn(driver, charts, traces):
           and len(d.find_elements(By.CSS_SELECTOR, ".js-plotly-plot .scatterlayer .trace")) >= traces)
 
 
-def open_views(driver) -> tuple[float, float]:
-    """Seconds to the "Against closure stress" view drawn, then to the "Channels against time" view."""
+def open_views(driver) -> tuple[float, float, float]:
+    """Seconds to the "QC" view drawn, to the "Against closure stress" view, then to "Channels against time"."""
+    t0 = time.perf_counter()
+    dd.open_view(driver, "QC")
+    until(driver, EC.presence_of_element_located((By.XPATH, "//*[@data-testid='stTable']//td[contains(., 'Ramp rate')]")))
+    qc = time.perf_counter() - t0
     t0 = time.perf_counter()
     dd.open_view(driver, "Against closure stress")
     traces_drawn(driver, 2, 2)
@@ -89,7 +91,7 @@ def open_views(driver) -> tuple[float, float]:
     t0 = time.perf_counter()
     dd.open_view(driver, "Channels against time")
     traces_drawn(driver, 1, 7)
-    return stress, time.perf_counter() - t0
+    return qc, stress, time.perf_counter() - t0
 
 
 def page_idle(driver):
@@ -137,7 +139,7 @@ def one_repeat(log: Path) -> dict:
             first.get(link)  # a new session in a browser that has shown the explorer
             explorer_drawn(first)
             out["sample_explorer_s"] = time.perf_counter() - t0
-            out["stress_view_s"], out["channel_view_s"] = open_views(first)
+            out["qc_view_s"], out["stress_view_s"], out["channel_view_s"] = open_views(first)
             with dd.chromium() as fresh:
                 t0 = time.perf_counter()
                 fresh.get(link)
@@ -171,8 +173,8 @@ def main():
         d = [a - b for a, b in zip(cpu_after, cpu_before)]
         print(f"  CPU during the run: {100 * (sum(d) - d[3] - d[4]) / sum(d):.0f} % busy, "
               f"{100 * d[7] / sum(d):.1f} % stolen by the host")
-    for k in ("first_page_s", "layout_s", "layout_at_once_s", "process_s", "sample_explorer_s", "stress_view_s",
-              "channel_view_s", "sample_explorer_cold_s"):
+    for k in ("first_page_s", "layout_s", "layout_at_once_s", "process_s", "sample_explorer_s", "qc_view_s",
+              "stress_view_s", "channel_view_s", "sample_explorer_cold_s"):
         v = sorted(r[k] for r in rows)
         target = f"  (target {TARGETS[k]:g} s: {'met' if v[len(v) // 2] <= TARGETS[k] else 'not met'})" \
             if k in TARGETS else ""

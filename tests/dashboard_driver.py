@@ -26,6 +26,9 @@ CHROMEDRIVER = os.environ.get("LABKIT_CHROMEDRIVER", "/usr/bin/chromedriver")
 #: does not promise
 LOG_PICKER = ".st-key-log_upload input[type=file]"
 CONFIG_PICKER = ".st-key-cfg_upload input[type=file]"
+#: the explorer's stage table drawn: a data grid's canvas inside the views' tabs (whose container carries
+#: the tabs' key, ``view``)
+STAGE_TABLE = ".st-key-view [data-testid='stDataFrame'] canvas"
 
 
 def browser_available() -> bool:
@@ -102,7 +105,7 @@ def upload_and_open_explorer(driver, url, log_path, timeout=120):
 
     Returns ``{"process_s": ..., "explorer_s": ...}``: seconds from pressing
     "Process run" to the success message, and from clicking the explorer link
-    to its QC and stage tables drawn, then its "Channels against time" view opened and every
+    to its stage table drawn, then its "Channels against time" view opened and every
     trace of that figure drawn. The channel view is left open.
     """
     from selenium.webdriver.common.by import By
@@ -120,7 +123,7 @@ def upload_and_open_explorer(driver, url, log_path, timeout=120):
     link = wait.until(EC.element_to_be_clickable((By.XPATH, "//a[.//*[contains(text(),'Open the run explorer')]]")))
     t0 = time.perf_counter()
     link.click()
-    wait.until(lambda d: len(d.find_elements(By.CSS_SELECTOR, "[data-testid='stDataFrame']")) >= 2)
+    wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, STAGE_TABLE)))
     open_view(driver, "Channels against time", timeout)
     wait.until(lambda d: len(d.find_elements(By.CSS_SELECTOR, ".js-plotly-plot .scatterlayer .trace")) >= 7)
     explorer_s = time.perf_counter() - t0

@@ -1,5 +1,6 @@
-"""Run explorer: the verdict strip and QC findings, then one of three views: the stage table, the stage values
-against closure stress with their uncertainty, or the channels against time (downsampled for display)."""
+"""Run explorer: the verdict strip and QC warnings, then one of four views: the stage table, every QC check, the
+stage values against closure stress with their uncertainty, or the channels against time (downsampled for
+display)."""
 import numpy as np
 import streamlit as st
 
@@ -29,7 +30,7 @@ LABELS = {q: c.label for q, c in LAB_COLUMNS.items()} | {"closure_stress": "Net 
                                                          "pore_pressure": "Back pressure", "differential_pressure": "Δp"}
 _COLOURS = ["#1f4e79", "#c0504d", "#2e7d32", "#8e44ad"]
 #: the explorer's views, in tab order; the first opens by default, ``?view=<label>`` opens another
-VIEWS = ("Stages", "Against closure stress", "Channels against time")
+VIEWS = ("Stages", "QC", "Against closure stress", "Channels against time")
 VIEW_PARAMETER = "view"
 #: 2,500 points = 1,250 min/max pairs per trace: about one pair per pixel across a wide panel, so the
 #: envelope drawn is the one 5,000 would draw, at about half the browser's drawing time
@@ -137,11 +138,11 @@ def _duration(seconds):
 key = f"{run['sha256']}|{run['config_json']}|{run['column_map_json']}|{run.get('viscosity')}|{run.get('salinity')}|{run.get('decimal')}"
 n = result.metadata["row_count"]
 
-panels.show_verdicts(result, units)
+panels.show_strip(result, units)
 
-# Three views of the run; only the open one is built and sent (a link opens one with ``&view=...``)
-stage_view, stress_view, channel_view = st.tabs(list(VIEWS), key=VIEW_PARAMETER, on_change="rerun",
-                                                bind="query-params")
+# Four views of the run; only the open one is built and sent (a link opens one with ``&view=...``)
+stage_view, qc_view, stress_view, channel_view = st.tabs(list(VIEWS), key=VIEW_PARAMETER, on_change="rerun",
+                                                         bind="query-params")
 if stage_view.open:
     with stage_view:
         try:
@@ -152,6 +153,10 @@ if stage_view.open:
         st.caption(f"{plural(len(result.stages), 'hold')} from {plural(n, 'record')}; {rule}. "
                    f"Viscosity: {plain(result.metadata.get('viscosity_method'))}.")
         panels.show_stage_table(result.stages, units)
+
+if qc_view.open:
+    with qc_view:
+        panels.show_qc(result, units)
 
 if stress_view.open:
     with stress_view:

@@ -523,8 +523,15 @@ def mark(ok) -> str:
     return "✓" if bool(ok) else "✗"
 
 
+#: QC check names whose heading is not their words capitalised
+_CHECK_LABELS = {"non_darcy": "Non-Darcy flow", "multirate": "Multi-rate fits"}
+
+
 def check_label(name: str) -> str:
-    """A QC check's name as a heading: ``"hold_duration"`` -> ``"Hold duration"``."""
+    """A QC check's name as a heading: ``"hold_duration"`` -> ``"Hold duration"``, ``"non_darcy"`` ->
+    ``"Non-Darcy flow"``."""
+    if name in _CHECK_LABELS:
+        return _CHECK_LABELS[name]
     text = str(name).replace("_", " ")
     return text[:1].upper() + text[1:]
 
@@ -538,7 +545,7 @@ def qc_counts(qc) -> dict:
 
 
 def qc_verdict(qc) -> str:
-    """The QC verdict in one line: ``"✗ QC: 3 failed (Hold duration, Multirate, Non darcy); 11 passed, 1 skipped"``."""
+    """The QC verdict in one line: ``"✗ QC: 3 failed (Hold duration, Multi-rate fits, Non-Darcy flow); 11 passed, 1 skipped"``."""
     n = qc_counts(qc)
     rest = f"{n['pass']:,} passed, {n['skipped']:,} skipped"
     if n["fail"]:

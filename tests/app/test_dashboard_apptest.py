@@ -27,8 +27,20 @@ def text(value):
 
 
 def frame(at, column):
-    """The first table on the page with a column headed ``column`` (the pages show several)."""
-    return next(d.value for d in at.dataframe if column in d.value.columns)
+    """The first table on the page with a column headed ``column`` (the pages show several; a data grid,
+    ``st.dataframe``, or a static table, ``st.table``)."""
+    return next(d.value for d in [*at.dataframe, *at.table] if column in d.value.columns)
+
+
+def open_view(at, label):
+    """Open the explorer's view (tab) ``label`` on the next run, as a click does: its widget state and the
+    address's ``view`` parameter (absent for the default view, as the browser's address has it)."""
+    at.session_state["view"] = label
+    if label == "Stages":
+        at.query_params.pop("view", None)
+    else:
+        at.query_params["view"] = label
+    return at
 
 
 def button(at, label):
@@ -141,9 +153,9 @@ def test_explorer_page_reads_like_a_lab_report(app):
     stages = frame(app, "Stage")
     assert list(stages["Closure stress [psi]"]) == ["290", "2,000", "4,000", "6,000", "8,000", "10,000"]
     assert "Conductivity [mD·ft]" in stages.columns and "6 holds from 89,953 records" in app.caption[0].value
-    assert [t.label for t in app.tabs] == ["Stages", "Against closure stress", "Channels against time"]
+    assert [t.label for t in app.tabs] == ["Stages", "QC", "Against closure stress", "Channels against time"]
     assert not app.get("plotly_chart")  # only the open view is sent: the stage table, no figure
-    app.session_state["view"] = "Channels against time"  # the tab, as a click or ?view= chooses it
+    open_view(app, "Channels against time")  # the tab, as a click or ?view= chooses it
     app.run()
     assert not app.exception and not app.error
     chart = [c for c in app.get("plotly_chart") if c.key == "explorer_chart"]
@@ -155,7 +167,7 @@ def test_explorer_page_reads_like_a_lab_report(app):
     assert len(legends) == 8  # one legend per panel, back pressure in its own
     assert fig["layout"]["xaxis8"]["title"]["text"] == "elapsed time [h]"
     assert len(app.get("download_button")) == 3  # report.html, report.pdf, stages.csv with display columns
-    app.session_state["view"] = "Stages"
+    open_view(app, "Stages")
     app.selectbox(key="units_system").set_value("si").run()
     stages = frame(app, "Stage")
     assert "Closure stress [MPa]" in stages.columns and stages["Closure stress [MPa]"].iloc[1] == "13.8"
@@ -605,6 +617,7 @@ def test_upload_shows_the_verdicts_and_the_stage_table_and_the_sidebar_names_the
     # Table 7's 3 minutes: no ramp, no 50 h hold, one rate, so 5 checks have nothing to judge
     assert strip and strip[0].startswith(":green-background[**✓ QC: all 10 checks passed, 5 skipped")
     assert any("table7_lab_export.txt" in text(c.value) for c in app.sidebar.caption if "Current run" in c.value)
+    open_view(app, "QC")
     app.switch_page("views/explorer.py").run()
     qc = frame(app, "Measured against criterion")
     assert len(qc) == 15 and set(qc["Status"]) <= {"✓ pass", "✗ fail", "○ skipped"}  # every check, with icons
@@ -612,7 +625,7 @@ def test_upload_shows_the_verdicts_and_the_stage_table_and_the_sidebar_names_the
     qc = frame(app, "Measured against criterion")
     pore = qc.loc[qc["Check"] == "Pore pressure", "Measured against criterion"].iloc[0]
     assert "MPa" in pore and "psi" not in pore  # QC text in the chosen unit system
-    app.session_state["view"] = "Against closure stress"
+    open_view(app, "Against closure stress")
     app.run()
     budget = frame(app, "ν_eff")
     assert "None" not in budget.to_string() and any(c.endswith("[% of u²]") for c in budget.columns)

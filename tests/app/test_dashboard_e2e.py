@@ -25,7 +25,7 @@ def test_upload_full_sample_log_shows_stage_table_and_plot(tmp_path):
         timings = dd.upload_and_open_explorer(driver, url, dd.ROOT / "sample_data" / "synthetic_run.tsv.gz")
         page = driver.find_element(By.TAG_NAME, "body").text  # the channel view is open
         assert "Run explorer: synthetic_run.tsv.gz" in page and "SYNTHETIC DATA" in page
-        assert driver.find_elements(By.CSS_SELECTOR, "[data-testid='stDataFrame']")  # the QC table, above the views
+        assert "QC: all 15 checks passed" in page  # the verdict strip, above the views
         traces = driver.find_elements(By.CSS_SELECTOR, ".js-plotly-plot .scatterlayer .trace")
         assert len(traces) >= 7
         assert "Traceback" not in page
@@ -117,9 +117,10 @@ def test_table7_with_its_configuration_gives_the_cli_permeability(tmp_path):
         done = wait.until(EC.presence_of_element_located((By.XPATH, "//*[contains(text(),'Processed ')]"))).text
         assert "viscosity iso-table" in done
         wait.until(EC.element_to_be_clickable((By.XPATH, "//a[.//*[contains(text(),'Open the run explorer')]]"))).click()
-        wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, "[data-testid='stDataFrame']")))
-        body = driver.find_element(By.TAG_NAME, "body").text
-        assert "over the whole of each hold" in body and "Traceback" not in body
+        # the explorer's own stage table (the Upload page shows one too, until the explorer replaces it)
+        wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, dd.STAGE_TABLE)))
+        dd.wait_for_text(driver, "over the whole of each hold")  # the averaging rule of skip_start = "0 h"
+        assert "Traceback" not in driver.find_element(By.TAG_NAME, "body").text
     derived = next((tmp_path / "data" / "derived").rglob("stages.csv"))
     assert pd.read_csv(derived)["permeability_D"].tolist() == k_cli  # the CLI's 547 D, not auto's 532 D
     assert fmt_sig(k_cli[0], 3) == "547"

@@ -65,6 +65,13 @@ def test_every_qc_check_is_a_row_with_an_icon(multirate):
     assert "MPa/min" in ramp and "psi" not in ramp
 
 
+def test_check_labels_read_as_headings():
+    from labkit.present.display import check_label
+
+    assert check_label("hold_duration") == "Hold duration"
+    assert check_label("non_darcy") == "Non-Darcy flow" and check_label("multirate") == "Multi-rate fits"
+
+
 def test_status_colours_come_with_words():
     assert "background-color" in status_style("✗ fail") and "background-color" in status_style("✓")
     assert status_style("Hold duration") == ""
