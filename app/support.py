@@ -454,12 +454,17 @@ def page_run(title: str):
     except Exception as exc:  # noqa: BLE001 - shown in plain words, never a crash page
         show_error(exc)
         st.stop()
+    show_synthetic_note(result)
+    return run, result, out_dir
+
+
+def show_synthetic_note(result) -> None:
+    """The run's "SYNTHETIC DATA" warning, where its file's notes say it is synthetic."""
     from labkit.present.report import synthetic_note
 
     note = synthetic_note(result.metadata)
     if note:
         st.warning(note, icon="🧪")
-    return run, result, out_dir
 
 
 def run_result(run, progress=None):

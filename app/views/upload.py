@@ -199,6 +199,7 @@ if current and all(current.get(k) == run.get(k) for k in ("sha256", "config_json
                f"{plural(len(result.stages), 'hold')} (viscosity {result.metadata.get('viscosity_method')}; "
                f"QC: {plural(counts['warning'], 'warning')}).")
     st.page_link(str(support.VIEWS / "explorer.py"), label="Open the run explorer", icon="📈")
+    support.show_synthetic_note(result)
     panels.show_verdicts(result, support.display_units())
     st.subheader("Stages")
     panels.show_stage_table(result.stages, support.display_units(), key="upload_stage_table")

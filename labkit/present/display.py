@@ -188,7 +188,7 @@ def _lab_unit(column) -> DisplayUnit:
 #: significant digits of the contract files (stages.csv and the other CSV outputs are written with
 #: ``%.6g``); every shown number is rounded from this decimal value (see :func:`round_shown`)
 STORED_DIGITS = 6
-#: the minus sign of numbers written with a power of ten (``−2.4 ± 2.2 × 10³``)
+#: the minus sign of numbers written with a power of ten (``(−2.4 ± 2.2) × 10³``)
 MINUS = "\u2212"
 _SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
 
@@ -261,7 +261,7 @@ def fmt_u(value, uncertainty, sig_u: int = 2, power: bool = False) -> str:
     """``538 ± 12``: the uncertainty to ``sig_u`` significant figures, the value to the same place.
 
     Rounded by :func:`round_shown`. With ``power``, an uncertainty of 1,000 or more, or below
-    0.001, is written with a common power of ten: ``−2.4 ± 2.2 × 10³``.
+    0.001, is written with a common power of ten, the pair in brackets: ``(−2.4 ± 2.2) × 10³``.
     """
     if not _finite(uncertainty) or float(uncertainty) <= 0:
         return fmt_sig(value)
@@ -276,7 +276,7 @@ def fmt_u(value, uncertainty, sig_u: int = 2, power: bool = False) -> str:
     decimals = max(0, place)
     text = f"{round_shown(v, place):,.{decimals}f} ± {round_shown(u, place):,.{decimals}f}"
     if exponent:
-        text = f"{text.replace('-', MINUS)} × 10{str(exponent).translate(_SUPERSCRIPT)}"
+        text = f"({text.replace('-', MINUS)}) × 10{str(exponent).translate(_SUPERSCRIPT)}"
     return text
 
 
@@ -451,7 +451,7 @@ def display_text(text, units: Units | None = None) -> str:
     Every ``number unit`` (and ``low-high unit``) in psi, psi/min, kPa, mm, K (a temperature
     difference), degC, D, mD·ft or ml/min is converted to the system's unit of that quantity, to
     the significant figures written (at least 3), by :func:`round_shown`; ``a +/- b`` reads
-    ``a ± b`` (``−2.4 ± 2.2 × 10³`` for numbers written with an exponent). qc.json keeps the
+    ``a ± b`` (``(−2.4 ± 2.2) × 10³`` for numbers written with an exponent). qc.json keeps the
     original sentence.
     """
     import re
@@ -777,14 +777,42 @@ def compare_rows(table, units: Units | None = None) -> list[dict]:
     return rows
 
 
+#: the budget's own columns under human headers (the quantity's symbol k would read as the coverage factor)
+_BUDGET_HEADERS = {"stage": "Stage", "quantity": "Quantity", "unit": "Unit", "value": "Value",
+                   "u (k=1)": "u (k = 1)", "ν_eff": "ν_eff", "k": "Coverage factor k", "U95": "U95", "method": "Method"}
+_BUDGET_QUANTITIES = {"k": "Permeability", "w": "Pack width", "k·w": "Conductivity"}
+
+
 def budget_table(cells) -> list[dict]:
     """Uncertainty-budget rows (each :func:`labkit.present.uncertainty.budget_cells` of a
-    :func:`~labkit.present.uncertainty.budget_rows` row) as a table to read: every row with every
-    column ("–" where an input has no share), each input's column headed ``"<input> [% of u²]"``."""
+    :func:`~labkit.present.uncertainty.budget_rows` row) as a table to read: human headers, the
+    quantity named, the two largest shares of u² in one column after U95 ("Largest shares"), then
+    every input's column headed ``"<input> [% of u²]"`` ("–" where an input has no share) and the
+    propagation method last."""
     rows = list(cells)
     columns = list(dict.fromkeys(k for r in rows for k in r))
-    named = {c: (f"{c[:-2]} [% of u²]" if c.endswith(" %") else c) for c in columns}
-    return [{named[c]: r.get(c, "–") for c in columns} for r in rows]
+    shares = [c for c in columns if c.endswith(" %")]
+    own = [c for c in columns if c not in shares and c != "method"]
+    out = []
+    for r in rows:
+        row = {_BUDGET_HEADERS.get(c, c): r.get(c, "–") for c in own}
+        if "Quantity" in row:
+            row["Quantity"] = _BUDGET_QUANTITIES.get(row["Quantity"], row["Quantity"])
+        ranked = sorted(((float(str(r[c]).replace(",", "")), c[:-2]) for c in shares if _is_number(r.get(c))),
+                        reverse=True)
+        row["Largest shares of u²"] = "; ".join(f"{name} {fmt_sig(v, 2)} %" for v, name in ranked[:2]) or "–"
+        row.update({f"{c[:-2]} [% of u²]": r.get(c, "–") for c in shares})
+        if "method" in columns:
+            row["Method"] = r.get("method", "–")
+        out.append(row)
+    return out
+
+
+def _is_number(text) -> bool:
+    try:
+        return math.isfinite(float(str(text).replace(",", "")))
+    except ValueError:
+        return False
 
 
 def groups_rows(groups, units: Units | None = None) -> list[dict]:

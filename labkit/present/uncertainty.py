@@ -12,7 +12,9 @@ __all__ = ["error_bars", "budget_rows", "budget_cells", "budget_html", "uncertai
 
 #: budget input -> human label
 INPUT_LABELS = {
-    "flow_rate": "flow rate", "differential_pressure": "Δp", "pack_width": "pack width",
+    "flow_rate": "flow rate", "flow_rate_offset": "flow rate (offset)", "differential_pressure": "Δp",
+    "differential_pressure_offset": "Δp (offset)", "regression_standard_error": "regression (standard error)",
+    "pack_width": "pack width",
     "port_spacing": "port spacing", "flow_width": "flow width", "viscosity_method": "viscosity (method)",
     "temperature": "temperature (via dμ/dT)", "scatter_type_a": "scatter (Type A)",
 }
@@ -87,10 +89,11 @@ def budget_html(qc, units=None) -> str:
     rows = budget_rows(qc)
     if not rows:
         return ""
-    cols = list(dict.fromkeys(k for r in rows for k in r))
-    head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(r.get(c, '–'))}</td>" for c in cols) + "</tr>"
-                   for r in (budget_cells(row, units) for row in rows))
+    from labkit.present.display import budget_table
+
+    table = budget_table(budget_cells(row, units) for row in rows)
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in table[0])
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(str(v))}</td>" for v in r.values()) + "</tr>" for r in table)
     method = (qc.get("uncertainty") or {}).get("method", "linear")
     return (f"<h2>Uncertainty budget</h2><p class='muted'>Standard uncertainty u (k = 1) and expanded U95 = k u of "
             "each stage mean, k the Student t quantile of the Welch–Satterthwaite ν_eff (GUM G.4; no interval "

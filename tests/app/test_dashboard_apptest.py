@@ -53,6 +53,7 @@ def load_sample(at):
     button(at, "Process run").click().run()
     assert not at.exception and not at.error
     assert "Processed 89,953 records into 6 holds" in at.success[0].value
+    assert any("SYNTHETIC DATA" in w.value for w in at.warning)  # said on the Upload page too, as in the explorer
     return at
 
 
@@ -612,6 +613,7 @@ def test_upload_shows_the_verdicts_and_the_stage_table_and_the_sidebar_names_the
     button(app, "Process run").click().run()
     assert not app.exception and not app.error
     assert "into 1 hold " in app.success[0].value  # the explorer's word, not "stage"
+    assert not any("SYNTHETIC" in w.value for w in app.warning)  # Table 7's export is a measurement
     assert frame(app, "Stage")["Permeability [D]"].tolist()[0].startswith("547 ± ")
     strip = [text(m.value) for m in app.markdown if "QC" in m.value]
     # Table 7's 3 minutes: no ramp, no 50 h hold, one rate, so 5 checks have nothing to judge

@@ -117,7 +117,7 @@ def test_plural_and_counts():
     assert "labkit.units import plural" in inspect.getsource(plural)
     assert plural(89953, "record") == "89,953 records" and plural(1, "stage") == "1 stage"
     assert plural(2, "stress", "stresses") == "2 stresses"
-    assert fmt_u(-2440.3, 2200.1, power=True) == "−2.4 ± 2.2 × 10³"
+    assert fmt_u(-2440.3, 2200.1, power=True) == "(−2.4 ± 2.2) × 10³"
 
 
 def test_qc_json_writes_real_plurals(processed):

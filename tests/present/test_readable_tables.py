@@ -85,7 +85,7 @@ def test_findings_read_as_sentences():
         {"severity": "warning", "message": "hold 1 at 1000 psi lasts 2.94 h", "first_line": 12345}]}
     warnings, notes = findings_text(qc, Units("si"))
     assert notes[0] == "median 1.0000 over 89,953 records"
-    assert "+/-" not in notes[1] and "e+03" not in notes[1] and "± 1.3 × 10³" in notes[1]
+    assert "+/-" not in notes[1] and "e+03" not in notes[1] and "beta = (0.6 ± 1.3) × 10³ 1/m" in notes[1]
     assert warnings == ["hold 1 at 6.895 MPa lasts 2.94 h (first at line 12,345)"]
 
 
@@ -130,6 +130,17 @@ def test_budget_has_shares_of_u2_and_no_none(multirate):
     assert rows and all(len(r) == len(rows[0]) for r in rows)
     assert any(h.endswith("[% of u²]") for h in rows[0])
     assert not any(str(v) == "None" for r in rows for v in r.values())
+    head = list(rows[0])
+    assert head[:9] == ["Stage", "Quantity", "Unit", "Value", "u (k = 1)", "ν_eff", "Coverage factor k", "U95",
+                        "Largest shares of u²"] and head[-1] == "Method"
+    assert not any("_" in h.replace("ν_eff", "") for h in head)  # no code names (flow_rate_offset ...)
+    assert {r["Quantity"] for r in rows} == {"Permeability", "Pack width", "Conductivity"}
+    for r in rows:  # the two largest shares, largest first, each the value of its own column
+        named = [part.rsplit(" ", 2) for part in r["Largest shares of u²"].split("; ")]
+        values = [float(v) for _, v, _ in named]
+        assert values == sorted(values, reverse=True)
+        others = [float(v) for h, v in r.items() if h.endswith("[% of u²]") and v != "–"]
+        assert values[0] == pytest.approx(max(others), rel=0.05)
 
 
 @pytest.mark.slow  # processes the multi-rate sample (module fixture)

@@ -307,7 +307,7 @@ def test_dashboard_explorer_shows_error_bars_and_the_budget(tmp_path, monkeypatc
     budget = next(d for d in at.dataframe if any(str(c).startswith("Δp") for c in d.value.columns)).value
     assert len(budget) == 18  # 6 stages x (k, w, k·w)
     kwf = budget[budget[column(budget, "quantity") if any(str(c).startswith("quantity") for c in budget.columns)
-                        else column(budget, "Quantity")] == "k·w"]
+                        else column(budget, "Quantity")] == "Conductivity"]
     width_share = kwf[column(budget, "pack width")]
     assert (width_share.isna() | width_share.astype(str).isin(["", "–", "-", "None", "nan"])).all()  # no width term
 
