@@ -34,7 +34,7 @@ def test_a_test_session_changes_neither_the_tree_nor_home(tmp_path):
            if not k.startswith(("LABKIT_", "XDG_", "HYPOTHESIS_", "PYTEST_"))}
     env.update(HOME=str(home), TMPDIR=str(tmp), PYTHONDONTWRITEBYTECODE="1")
     before = _tree()
-    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m",
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n", "0", "-p", "no:cacheprovider", "-m",
                            "not slow and not e2e and not pg", *SUBSET], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]

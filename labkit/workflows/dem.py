@@ -298,12 +298,16 @@ class _Cluster:
         except ImportError:
             raise ConfigError("--scheduler needs Dask", file="--scheduler",
                               expected="pip install 'labkit[dask]'") from None
+        expected = "the address of a running Dask scheduler, e.g. tcp://127.0.0.1:8786"
+        if _refused(self.address):  # Dask's client would retry a refused address until its timeout
+            raise ConfigError("cannot reach the Dask scheduler (connection refused: nothing listens there)",
+                              file="--scheduler", found=str(self.address), expected=expected)
         try:
             self.client = Client(self.address, timeout=SCHEDULER_TIMEOUT)
         except (OSError, TimeoutError, ValueError, TypeError) as exc:
             raise ConfigError(f"cannot reach the Dask scheduler ({type(exc).__name__}: "
                               f"{' '.join(str(exc).split())[:120]})", file="--scheduler", found=str(self.address),
-                              expected="the address of a running Dask scheduler, e.g. tcp://127.0.0.1:8786") from None
+                              expected=expected) from None
         return self.client
 
     def __exit__(self, *exc):
@@ -314,6 +318,24 @@ class _Cluster:
 
 #: seconds to wait for the Dask scheduler to answer
 SCHEDULER_TIMEOUT = "10s"
+
+
+def _refused(address) -> bool:
+    """True when a ``tcp://host:port`` address refuses a connection (nobody listens: known at once);
+    False for any other address or outcome, which Dask's client then tries itself."""
+    import socket
+    from urllib.parse import urlsplit
+
+    try:
+        parts = urlsplit(str(address))
+        if parts.scheme != "tcp" or parts.hostname is None or parts.port is None:
+            return False
+        with socket.create_connection((parts.hostname, parts.port), timeout=2.0):
+            return False
+    except ConnectionRefusedError:
+        return True
+    except (OSError, ValueError):
+        return False
 
 
 def _results(client, futures):
