@@ -420,7 +420,8 @@ def _netcdf3_declaring(path, records):
 
 
 def test_a_records_nc_declaring_more_records_than_it_holds_is_refused_quickly(run):
-    """705 bytes declaring 5.5e8 records: refused at once under a 4 GB address-space limit."""
+    """705 bytes declaring 5.5e8 records: refused at once under a 4 GB address-space limit (the CPU time of
+    the refusal itself, after the readers' imports, so a loaded machine does not decide it)."""
     nc = run / "records.nc"
     _netcdf3_declaring(nc, 550_000_000)
     assert nc.stat().st_size < 1000
@@ -430,12 +431,13 @@ def test_a_records_nc_declaring_more_records_than_it_holds_is_refused_quickly(ru
         resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30))
         warnings.simplefilter("ignore")
         import labkit
+        import netCDF4, xarray  # noqa: F401  (what reading records.nc imports, outside the measured part)
         from labkit.errors import RunDataError
-        t0 = time.monotonic()
+        t0 = time.process_time()
         try:
             labkit.open_run({str(run)!r}).records
         except RunDataError as exc:
-            print("refused", round(time.monotonic() - t0, 2), exc)
+            print("refused", round(time.process_time() - t0, 2), exc)
     """)
     import subprocess
 

@@ -212,6 +212,7 @@ def _same_pack_summary(a, b):
     assert a == b
 
 
+@pytest.mark.slow  # a real two-process Dask cluster; the local runs are the inner loop's
 def test_conductivity_test_on_a_dask_cluster_equals_the_local_run(engine, cluster, tmp_path):
     """Each (seed, stress) a task: the worker loads through the lower stresses; numbers and files as a local run."""
     from labkit.workflows.dem import conductivity_test
@@ -244,6 +245,7 @@ def test_conductivity_test_on_a_dask_cluster_equals_the_local_run(engine, cluste
     assert w[0] > w[1] > w[2]
 
 
+@pytest.mark.slow  # a real two-process Dask cluster; the local runs are the inner loop's
 def test_pack_command_on_a_dask_cluster_writes_the_local_files(engine, cluster, tmp_path, cli):
     args = ("simulation", "pack", SIMPLE, "--stresses", "2000,10000", "--seeds", "2")
     assert cli(*args, "--out", tmp_path / "local").returncode == 0
