@@ -54,6 +54,33 @@ def effective_viscosity_method(attrs) -> str:
     return attrs.get("bias_corrected_against") or attrs.get("method", "reference-grid")
 
 
+def distinct_values(x):
+    """The distinct values of ``x`` in ascending order and, for each value of ``x``, the index of
+    its own: what ``numpy.unique(x, return_inverse=True)`` returns, found by hashing
+    (:func:`pandas.factorize`, linear in the size of ``x``) and sorting the distinct values only.
+
+    Parameters
+    ----------
+    x : array_like of float
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        The sorted distinct values, and the indices (the shape of ``x``) that rebuild ``x`` from them.
+    """
+    import pandas as pd
+
+    x = np.asarray(x, dtype=float)
+    codes, uniques = pd.factorize(x.ravel(), use_na_sentinel=True)
+    if codes.size and codes.min() < 0:  # a NaN: numpy's rules for it
+        return np.unique(x, return_inverse=True)
+    uniques = np.asarray(uniques, dtype=float)
+    order = np.argsort(uniques, kind="stable")
+    rank = np.empty(order.size, dtype=np.intp)
+    rank[order] = np.arange(order.size)
+    return uniques[order], rank[codes].reshape(x.shape)
+
+
 def viscosity_model(ds, p_pa):
     """The viscosity the reduction used, as functions of temperature at one pressure.
 
@@ -92,7 +119,7 @@ def viscosity_model(ds, p_pa):
 
     def dmu_dt_at(t0, h=0.05):
         if np.ndim(t0):
-            values, inverse = np.unique(np.asarray(t0, dtype=float), return_inverse=True)
+            values, inverse = distinct_values(t0)
             try:
                 m = mu_of_t(np.concatenate([values - h, values + h]))
                 return ((m[values.size:] - m[:values.size]) / (2 * h))[inverse]
@@ -190,13 +217,27 @@ _INPUTS = (("q", "flow_rate"), ("dp", "differential_pressure"), ("w", "pack_widt
            ("mu", "viscosity"), ("p", "pore_pressure_abs"))
 
 
-def _means(ds, sl, config, records=None):
-    """Stage means and Type A statistics; the flow quantities (inputs, k, k w) over ``records``
-    (indices within the window, None: all), the pack width over the whole window."""
-    def pick(var):
-        x = ds[var].values[sl]
-        return x if records is None else x[records]
+class _Picked:
+    """The window records of each variable (of ``records``, indices within the window; None: all),
+    as float arrays, each taken once a stage: the stage means and the per-record sensitivities read
+    the same records."""
 
+    def __init__(self, ds, sl, records=None):
+        self.ds, self.sl, self.records, self.cache = ds, sl, records, {}
+
+    def __call__(self, var):
+        x = self.cache.get(var)
+        if x is None:
+            x = np.asarray(self.ds[var].values[self.sl], dtype=float)
+            x = self.cache[var] = x if self.records is None else x[self.records]
+        return x
+
+
+def _means(ds, sl, config, records=None, pick=None):
+    """Stage means and Type A statistics; the flow quantities (inputs, k, k w) over ``records``
+    (indices within the window, None: all), the pack width over the whole window.  ``pick``: the
+    :class:`_Picked` records of the stage (default: new ones)."""
+    pick = pick or _Picked(ds, sl, records)
     m = {}
     for key, var in _INPUTS:
         m[key] = _finite_mean(pick(var)) if var in ds else np.nan
@@ -213,23 +254,28 @@ def _means(ds, sl, config, records=None):
     return m, stats
 
 
-def _records(ds, sl, y_var, records=None):
+def _records(ds, sl, y_var, records=None, pick=None):
     """The window records (of ``records``, indices within the window; None: all) with a finite
-    output ``y_var`` and finite inputs: a dict of arrays (SI)."""
-    def pick(var):
-        x = np.asarray(ds[var].values[sl], dtype=float)
-        return x if records is None else x[records]
-
+    output ``y_var`` and finite inputs: a dict of arrays (SI).  ``pick``: the :class:`_Picked`
+    records of the stage (default: new ones); where every record counts, the arrays are its own."""
+    pick = pick or _Picked(ds, sl, records)
     rec = {key: pick(var) for key, var in _INPUTS[:5]}
     rec["y"] = pick(y_var)
-    with np.errstate(invalid="ignore"):
-        ok = np.isfinite(rec["y"]) & (rec["q"] > 0) & (rec["dp"] > 0) & (rec["w"] > 0) & (rec["mu"] > 0) \
-            & np.isfinite(rec["T"])
-    return {k: v if ok.all() else v[ok] for k, v in rec.items()}
+    inputs_ok = pick.cache.get("_inputs_ok")
+    if inputs_ok is None:
+        with np.errstate(invalid="ignore"):
+            inputs_ok = (rec["q"] > 0) & (rec["dp"] > 0) & (rec["w"] > 0) & (rec["mu"] > 0) & np.isfinite(rec["T"])
+        pick.cache["_inputs_ok"] = inputs_ok
+    ok = np.isfinite(rec["y"]) & inputs_ok
+    if ok.all():
+        return rec
+    return {k: v[ok] for k, v in rec.items()}
 
 
 def _derivative_means(rec, dmu_dt_at, dmu_dt_mean):
-    """Means over the records of y_j/Q_j, y_j/dp_j, y_j/w_j and y_j mu'(T_j)/mu_j (see :func:`stage_terms`)."""
+    """Means over the records of y_j/Q_j, y_j/dp_j, y_j/w_j and y_j mu'(T_j)/mu_j (see :func:`stage_terms`).
+
+    ``dmu_dt_at(T)``: dmu/dT [Pa s/K] at each record's temperature."""
     y = rec["y"]
     if not y.size:
         return {"q": np.nan, "dp": np.nan, "w": np.nan, "T": np.nan}
@@ -352,16 +398,25 @@ def stage_uncertainty(ds, row, config, specs: Specs, rng=None, records=None) -> 
     (GUM linear, or JCGM 101 Monte Carlo with mu re-evaluated at the drawn temperature).
     """
     sl = window_slice(ds["time"].values, row)
-    m, stats = _means(ds, sl, config, records)
+    pick = _Picked(ds, sl, records)
+    m, stats = _means(ds, sl, config, records, pick)
     if not all(np.isfinite(m[k]) and m[k] > 0 for k in ("q", "dp", "w", "mu", "k", "kw")):
         return None
     method, _sal, mu_of_t, dmu_dt_at = viscosity_model(ds, m["p"])
     mu_rel = specs.viscosity_rel if specs.viscosity_rel is not None else viscosity_standard_uncertainty(method)
     dmu_dt = dmu_dt_at(m["T"]) if np.isfinite(m["T"]) else 0.0
-    recs = {}
+    recs, per_record = {}, []  # dmu/dT of the records' temperatures, once for each array of them
+
+    def record_dmu_dt(t):
+        for known, dmu in per_record:
+            if known is t:
+                return dmu
+        per_record.append((t, dmu_dt_at(t)))
+        return per_record[-1][1]
+
     for key, var in (("k", "permeability"), ("kw", "conductivity")):
-        recs[key] = _records(ds, sl, var, records)
-        m[f"d_{key}"] = _derivative_means(recs[key], dmu_dt_at, dmu_dt)
+        recs[key] = _records(ds, sl, var, records, pick)
+        m[f"d_{key}"] = _derivative_means(recs[key], record_dmu_dt, dmu_dt)
     terms = stage_terms(m, specs, mu_rel, viscosity_shape(method, specs.viscosity_rel is not None))
     attrs = ds["viscosity"].attrs if "viscosity" in ds else {}
     out = {"viscosity_method": method, "viscosity_u_percent": 100 * mu_rel, "dmu_dT_percent_per_K":
