@@ -19,6 +19,7 @@ from labkit.reduction.levels import base_level_records, flow_level_labels
 from labkit.reduction.multirate import multirate_fit
 from labkit.reduction.qc.base import finding
 from labkit.reduction.stages import Segment
+from labkit.uncertainty.stage import record_selector
 
 __all__ = ["HoldWindow", "STAGE_COLUMN_PROVIDERS", "register_stage_columns", "summarise_stages", "test_stages",
            "STAGE_VARIABLES", "window_bounds", "all_finite"]
@@ -94,7 +95,11 @@ class HoldWindow:
         ``permeability_lab``) is averaged over: those at the base rate (:meth:`base_rate`)."""
         x = self.values(name)
         base = self.base_rate()
-        return x if x is None or base is None else x[base]
+        if x is None or base is None:
+            return x
+        if ("base_rate_selector",) not in self.cache:
+            self.cache[("base_rate_selector",)] = record_selector(base)
+        return x[self.cache[("base_rate_selector",)]]
 
 
 def all_finite(x) -> bool:

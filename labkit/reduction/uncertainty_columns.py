@@ -23,7 +23,7 @@ from labkit.reduction.summary import HoldWindow, register_stage_columns
 from labkit.reduction.trend import conductivity_trend, stabilisation
 from labkit.uncertainty import METHODS, Specs, read_specs, stage_uncertainty, window_slice
 from labkit.uncertainty.specs import _quantity
-from labkit.uncertainty.stage import effective_viscosity_method
+from labkit.uncertainty.stage import effective_viscosity_method, record_selector
 
 __all__ = ["uncertainty_columns", "augment_stages", "stage_row", "thresholds", "UNCERTAINTY_COLUMNS",
            "non_darcy_check", "stabilisation_check", "base_rate_records", "base_rate_indices", "stage_rng"]
@@ -117,7 +117,7 @@ def base_rate_records(ds, sl, config, window=None):
     """Time and conductivity of the window records at the base flow rate (:func:`base_rate_indices`):
     rate steps of a multi-rate sequence would otherwise read as a trend under non-Darcy flow."""
     t, kw = ds["time"].values[sl], ds["conductivity"].values[sl]
-    base = base_rate_indices(ds, sl, config, window)
+    base = record_selector(base_rate_indices(ds, sl, config, window))
     return (t, kw) if base is None else (t[base], kw[base])
 
 

@@ -13,7 +13,7 @@ from labkit.errors import FluidRangeError
 from labkit.uncertainty.propagation import Term, combine, draw_errors, monte_carlo_result, type_a
 from labkit.uncertainty.specs import Specs, viscosity_shape, viscosity_standard_uncertainty
 
-__all__ = ["window_slice", "viscosity_model", "effective_viscosity_method", "stage_terms", "stage_uncertainty", "record_groups",
+__all__ = ["window_slice", "record_selector", "viscosity_model", "effective_viscosity_method", "stage_terms", "stage_uncertainty", "record_groups",
            "MC_GROUPS", "MC_CHUNK"]
 
 def window_slice(t, row) -> slice:
@@ -217,13 +217,25 @@ _INPUTS = (("q", "flow_rate"), ("dp", "differential_pressure"), ("w", "pack_widt
            ("mu", "viscosity"), ("p", "pore_pressure_abs"))
 
 
+def record_selector(records):
+    """What picks the records ``records`` (ascending indices, or None: all) out of an array: a slice
+    when they are one run of consecutive indices (so the records are a view, not a copy: the same
+    values in the same order), else ``records`` itself."""
+    if records is None or not isinstance(records, np.ndarray) or records.ndim != 1 or records.size == 0:
+        return records
+    first, last = int(records[0]), int(records[-1])
+    if first < 0 or last - first != records.size - 1 or (records.size > 1 and not (np.diff(records) == 1).all()):
+        return records
+    return slice(first, last + 1)
+
+
 class _Picked:
     """The window records of each variable (of ``records``, indices within the window; None: all),
     as float arrays, each taken once a stage: the stage means and the per-record sensitivities read
     the same records."""
 
     def __init__(self, ds, sl, records=None):
-        self.ds, self.sl, self.records, self.cache = ds, sl, records, {}
+        self.ds, self.sl, self.records, self.cache = ds, sl, record_selector(records), {}
 
     def __call__(self, var):
         x = self.cache.get(var)
