@@ -1,8 +1,8 @@
-"""distinct_values: the sorted distinct values and the inverse indices, as numpy.unique gives them."""
+"""distinct_values and record_selector: what numpy.unique and fancy indexing give, found more cheaply."""
 import numpy as np
 import pytest
 
-from labkit.uncertainty.stage import distinct_values
+from labkit.uncertainty.stage import distinct_values, record_selector
 
 
 @pytest.mark.parametrize("x", [
@@ -21,3 +21,22 @@ def test_distinct_values_are_numpys(x):
     assert values.dtype == want_values.dtype
     np.testing.assert_array_equal(inverse, want_inverse.reshape(np.shape(x)))
     np.testing.assert_array_equal(values[inverse], x)  # rebuilds x
+
+
+@pytest.mark.parametrize("records, expected", [
+    (np.array([3, 4, 5, 6]), slice(3, 7)),  # one run of consecutive records: a slice
+    (np.array([7]), slice(7, 8)),
+    (np.array([0, 1, 3, 4]), None),  # a gap: the indices themselves
+    (np.array([2, 4, 3, 5]), None),  # the span of a run but not in order
+    (np.array([], dtype=np.intp), None),
+])
+def test_record_selector_picks_the_same_records(records, expected):
+    x = np.arange(10.0) * 1.5
+    sel = record_selector(records)
+    if expected is None:
+        assert sel is records
+    else:
+        assert sel == expected
+        assert np.shares_memory(x[sel], x)  # a view, not a copy
+    np.testing.assert_array_equal(x[sel], x[records])
+    assert record_selector(None) is None
