@@ -545,7 +545,9 @@ def stage_forchheimer(q, dp, t_k, p_pa, mu, width, *, flow_width, length, salini
         Of the level means of Q, dp and mu, with rho at the mean T and p of each level.
     """
     arrays = [np.asarray(a, dtype=float) for a in (q, dp, t_k, p_pa, mu)]
-    ok = np.all([np.isfinite(a) for a in arrays], axis=0) & (arrays[1] > 0)
+    ok = arrays[1] > 0
+    for a in arrays:
+        ok &= np.isfinite(a)
     known = window.flow_levels(gap_percent, min_records) if window is not None else None
     labels, n_levels = known if known is not None else flow_level_labels(arrays[0], gap_percent=gap_percent,
                                                                           min_records=min_records)
