@@ -183,9 +183,11 @@ def _chunks(stream, layout, columns, time_kind, encoding, one_piece):
     dtypes = {f"c{c.index}": (str if _is_text(c, time_kind) else "float64") for c in columns
               if not (c.channel == "time" and time_kind != "number")}
     # one column more than the header: a row with a field more than the header shows there (a
-    # trailing empty field, which moves no value, reads as missing, as does a row of the header's width);
-    # kept as Python objects, which the parser fills for a column of missing cells faster than a string column
-    dtypes[SURPLUS] = object
+    # trailing empty field, which moves no value, reads as missing, as does a row of the header's width).
+    # Chunks keep it as Python objects, which the parser fills faster than a string column (a pointer a
+    # row, freed with the chunk); a file read in one piece keeps the string column, whose missing cells
+    # cost a bit a row (benchmarks/RESULTS.md)
+    dtypes[SURPLUS] = str if one_piece else object
     skip = layout.data_start if isinstance(stream, str) else None
     with warnings.catch_warnings(), contextlib.ExitStack() as stack:
         warnings.simplefilter("ignore")
