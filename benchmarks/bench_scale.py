@@ -15,6 +15,7 @@ Files go in a temporary folder (``--workdir`` to keep and reuse them), never in 
 
     python benchmarks/bench_scale.py [--sizes 90k,900k,9M] [--variants tsv,gz,semi] [--repeat 3]
     python benchmarks/bench_scale.py --profile --sizes 900k,9M     # in-process time per phase
+    python benchmarks/bench_scale.py --sizes 9M --variants tsv --against /tmp/main_tree  # two versions, CPU too
 """
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ import os
 import platform
 import shutil
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -139,13 +141,63 @@ def generate(path: Path, size: str, variant: str) -> int:
     return int(t.size)
 
 
-def _commands(log: Path, variant: str, out: Path, extra):
+def _commands(log: Path, variant: str, out: Path, extra, config=CONFIG):
     baseline = [sys.executable, str(ROOT / "benchmarks" / "read_only_baseline.py"), str(log)]
     if variant == "semi":
         baseline += ["--sep", ";", "--decimal", ","]
-    labkit = [sys.executable, "-m", "labkit", "process", str(log), "--config", str(CONFIG), "--out", str(out),
+    labkit = [sys.executable, "-m", "labkit", "process", str(log), "--config", str(config), "--out", str(out),
               "--quiet", *extra]
     return baseline, labkit
+
+
+def run_cpu(cmd, tree=None):
+    """Wall time [s], CPU time (user + system of the child) [s] and peak RSS [MiB] of one child process;
+    ``tree``: a labkit source tree put first on ``PYTHONPATH`` (another version of labkit), started
+    outside this repository so that the working directory does not shadow it."""
+    env = dict(os.environ)
+    env.pop("PYTHONPATH", None)
+    if tree is not None:
+        env["PYTHONPATH"] = str(tree)
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env,
+                            cwd=tempfile.gettempdir())
+    _, status, usage = os.wait4(proc.pid, 0)
+    elapsed = time.perf_counter() - t0
+    err = proc.stderr.read().decode()
+    proc.stderr.close()
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit(f"{cmd} failed:\n{err}")
+    return elapsed, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0
+
+
+def against(args, work: Path):
+    """The read-only script, this tree's labkit and the labkit of ``args.against`` run alternately on
+    each log: wall, CPU and peak RSS, medians, each against the read-only script (on a loaded machine the
+    CPU ratio moves less than the wall ratio)."""
+    other = Path(args.against).resolve()
+    sides = {"read-only script": None, "labkit (this tree)": ROOT, f"labkit ({other.name})": other}
+    for size in args.sizes:
+        for variant in args.variants:
+            log = work / f"scale_{size}_{variant}.{'tsv.gz' if variant == 'gz' else 'csv' if variant == 'semi' else 'tsv'}"
+            if not log.exists():
+                generate(log, size, variant)
+            res = {name: [] for name in sides}
+            for i in range(args.repeat + 1):  # the first round warms the page cache and is not counted
+                for name, tree in sides.items():
+                    out = work / f"out_{size}_{variant}_{len(res[name])}"
+                    shutil.rmtree(out, ignore_errors=True)
+                    cfg = (tree or ROOT) / "sample_data" / "synthetic_run.toml"
+                    baseline, labkit = _commands(log, variant, out, args.labkit_args.split(), cfg)
+                    r = run_cpu(baseline if tree is None else labkit, None if tree is ROOT else tree)
+                    shutil.rmtree(out, ignore_errors=True)
+                    if i:
+                        res[name].append(r)
+            load = " / ".join(f"{x:.1f}" for x in os.getloadavg())
+            med = {name: [statistics.median(r[k] for r in v) for k in range(3)] for name, v in res.items()}
+            (bw, bc, bm) = med["read-only script"]
+            for name, (w, c, m) in med.items():
+                print(f"| {size} | {variant} | {name} | {w:.2f} | {w / bw:.2f} | {c:.2f} | {c / bc:.2f} | "
+                      f"{m:,.0f} | {m / bm:.2f} | {load} |", flush=True)
 
 
 def bench(args, work: Path):
@@ -248,6 +300,9 @@ def main():
     ap.add_argument("--workdir", help="keep the generated logs here (default: a temporary folder, removed)")
     ap.add_argument("--labkit-args", default="", help="extra arguments for labkit process, e.g. '--compress'")
     ap.add_argument("--profile", action="store_true", help="time each phase in-process instead")
+    ap.add_argument("--against", metavar="TREE",
+                    help="also run the labkit of this source tree (e.g. an unpacked `git archive` of another "
+                         "commit), alternately; prints wall, CPU and peak RSS of each against the read-only script")
     args = ap.parse_args()
     args.sizes = [s for s in args.sizes.split(",") if s]
     args.variants = [v for v in args.variants.split(",") if v]
@@ -259,6 +314,11 @@ def main():
     try:
         if args.profile:
             profile(args, work)
+        elif args.against:
+            print("| records | variant | run | wall s | / read-only | CPU s | / read-only | peak MiB | / read-only "
+                  "| load 1/5/15 min |")
+            print("|---|---|---|---|---|---|---|---|---|---|")
+            against(args, work)
         else:
             print("| records | variant | baseline s | labkit s | ratio | baseline MiB | labkit MiB | ratio | load 1/5/15 min |")
             print("|---|---|---|---|---|---|---|---|---|")
