@@ -189,15 +189,17 @@ def read_halves(first, second, head_body, layout, columns, time_kind, label, enc
     second_clock = copy.copy(clock)
     second_clock.iso = copy.copy(clock.iso)
     out: dict = {}
+    parts = Parts(columns, time_kind, capacity)
+    second_parts = parts.split(parts.cap // 2)  # the second half parsed into the same arrays, from their middle on
 
     def read_second():
         try:
             out["second"] = read_fast(second, dataclasses.replace(layout, data_start=0), columns, time_kind,
-                                      label, encoding, capacity // 2 + 1024, one_piece=False, clock=second_clock)
+                                      label, encoding, capacity // 2 + 1024, one_piece=False, clock=second_clock,
+                                      parts=second_parts)
         except BaseException as exc:  # handed to the caller below
             out["second"] = exc
 
-    parts = Parts(columns, time_kind, capacity)
     worker = threading.Thread(target=read_second, name="labkit-parse", daemon=True)
     worker.start()
     head = head_suspects = None
@@ -219,8 +221,7 @@ def read_halves(first, second, head_body, layout, columns, time_kind, label, enc
     if rest is None:
         return None, None
     shift = layout.data_start + head.n_lines
-    rest.line_numbers += shift
-    parts.add(lambda i: rest.numbers[i] if i in rest.numbers else rest.texts[i], rest.time, rest.line_numbers)
+    parts.rejoin(second_parts, shift)
     parsed = parts.join(clock.start_time, [])
     parsed.n_lines = head.n_lines + rest.n_lines
     return parsed, head_suspects + [s + shift for s in rest_suspects]

@@ -102,6 +102,7 @@ class Parts:
         self.arrays = {i: np.empty(self.cap) for i in self.numeric}
         self.arrays["time"], self.arrays["lines"] = np.empty(self.cap), np.empty(self.cap, dtype=np.int64)
         self.texts = {i: [] for i in self.text}
+        self.tail, self.views = None, False  # see split()
 
     def _grow(self, need):
         self.cap = max(need, self.cap + self.cap // 2)
@@ -109,6 +110,46 @@ class Parts:
             bigger = np.empty(self.cap, dtype=a.dtype)
             bigger[: self.n] = a[: self.n]
             self.arrays[key] = bigger
+        self.tail, self.views = None, False  # arrays of its own now
+
+    def split(self, start) -> Parts:
+        """Parts that write into these arrays from row ``start`` on (views; another reader may fill them
+        at the same time), these keeping the rows before ``start``; :meth:`rejoin` moves the tail's rows
+        to follow these.  Either side outgrowing its share gets arrays of its own (then :meth:`rejoin`
+        copies)."""
+        tail = Parts.__new__(Parts)
+        tail.tcol, tail.numeric, tail.text = self.tcol, self.numeric, self.text
+        tail.n, tail.cap = 0, max(self.cap - start, 0)
+        tail.arrays = {key: a[start:] for key, a in self.arrays.items()}
+        tail.texts = {i: [] for i in self.text}
+        tail.tail, tail.views = None, True
+        self.cap = min(self.cap, start)
+        self.tail = (tail, start, {key: a for key, a in self.arrays.items()})
+        return tail
+
+    def rejoin(self, tail, line_shift):
+        """Append the rows of ``tail`` (from :meth:`split`), their line numbers shifted by ``line_shift``:
+        moved within the arrays where both sides kept them, else copied."""
+        k = tail.n
+        own = self.tail is not None and self.tail[0] is tail and tail.views
+        if not own:
+            if self.tail is not None:  # these arrays kept: the rows the tail left are free again
+                self.cap = len(self.arrays["time"])
+            self.tail = None
+            self.add(lambda i: tail.arrays[i][:k] if i in tail.arrays else np.concatenate(tail.texts[i])
+                     if tail.texts[i] else np.empty(0, dtype=object),
+                     tail.arrays["time"][:k], tail.arrays["lines"][:k] + line_shift)
+            return
+        _, start, whole = self.tail
+        n = self.n
+        for a in whole.values():  # the same arrays: rows start..start+k moved down to n (a move, overlap-safe)
+            a[n:n + k] = a[start:start + k]
+        whole["lines"][n:n + k] += line_shift
+        self.arrays, self.cap = whole, len(whole["time"])
+        for i in self.text:
+            self.texts[i].extend(tail.texts[i])
+        self.n += k
+        self.tail = None
 
     def take(self, get, t, lines):
         """The one and only piece, without copying: its columns become the arrays.

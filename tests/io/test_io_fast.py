@@ -565,3 +565,42 @@ def test_background_records_write_in_steps_equals_write_netcdf(sample_dir, tmp_p
         assert sorted(p.name for p in (tmp_path / change).iterdir()) == ["fg.nc", "records.nc"]
     assert NETCDF_LOCK.acquire(blocking=False)
     NETCDF_LOCK.release()
+
+
+class _Col:
+    def __init__(self, index, channel):
+        self.index, self.channel = index, channel
+
+
+@pytest.mark.parametrize("capacity, n_first, n_second", [
+    (100, 40, 45),  # both halves fit their share: the second is moved down within the same arrays
+    (100, 62, 30),  # the first outgrows its share: its own arrays, the second copied after it
+    (100, 30, 70),  # the second outgrows its share: copied into the rows it left
+    (100, 50, 50),  # exactly the shares
+    (10, 0, 7),  # an empty first half
+])
+def test_parts_split_and_rejoin_equal_one_reader_adding_both(capacity, n_first, n_second):
+    columns = [_Col(0, "time"), _Col(1, "closure_pressure"), _Col(2, None)]  # a text column too
+    rng = np.random.default_rng(capacity + n_first)
+    values = rng.normal(size=n_first + n_second)
+    words = np.array([f"w{i}" for i in range(values.size)], dtype=object)
+    times = np.arange(values.size, dtype=float)
+
+    def fill(parts, lo, hi, line0):
+        for a in range(lo, hi, 8):  # in chunks, as the parser adds them
+            b = min(a + 8, hi)
+            parts.add(lambda i, a=a, b=b: values[a:b] if i == 1 else words[a:b], times[a:b],
+                      np.arange(line0 + a - lo, line0 + b - lo))
+
+    one = text.Parts(columns, "hms", capacity)
+    fill(one, 0, n_first + n_second, 3)
+    whole = text.Parts(columns, "hms", capacity)
+    second = whole.split(whole.cap // 2)
+    fill(second, n_first, n_first + n_second, 1)  # the second half numbers its lines from 1
+    fill(whole, 0, n_first, 3)
+    whole.rejoin(second, 2 + n_first)
+    want, got = one.join(None, []), whole.join(None, [])
+    np.testing.assert_array_equal(got.numbers[1], want.numbers[1])
+    np.testing.assert_array_equal(got.time, want.time)
+    np.testing.assert_array_equal(got.line_numbers, want.line_numbers)
+    np.testing.assert_array_equal(np.concatenate([got.texts[2]]), want.texts[2])
