@@ -46,3 +46,55 @@ def test_relaxation_time_and_float32_leave_the_permeability():
     assert chosen.tau < lbm.TAU and chosen.steps < reference.steps
     assert chosen.permeability == pytest.approx(reference.permeability, rel=1e-3)
     assert single.permeability == pytest.approx(chosen.permeability, rel=1e-4)
+
+
+def test_remaining_error_of_a_geometric_tail():
+    # <u>_n = 1 - 0.6^n: the rest after n checks is 0.6^n, and each check's change shrinks by 0.6
+    history = [1.0 - 0.6**n for n in range(1, 8)]
+    assert lbm.remaining_error(history) == pytest.approx(0.6**7 / history[-1], rel=1e-9)
+    # too few checks, growth without decay, or an oscillation that does not shrink: no estimate
+    assert lbm.remaining_error(history[:3]) == float("inf")
+    assert lbm.remaining_error([1.0, 2.0, 3.0, 4.0]) == float("inf")
+    assert lbm.remaining_error([1.0, 2.0, 1.0, 2.0]) == float("inf")
+    assert lbm.remaining_error([2.0, 2.0, 2.0, 2.0]) == 0.0
+
+
+def _start_flow(flow, velocity=1.0, pressure=1.0):
+    return lbm.Flow(flow.velocity * velocity, flow.pressure * pressure, flow.voxel_size)
+
+
+def test_the_permeability_does_not_depend_on_the_start():
+    # the random pack has one-voxel cavities, whose x-momentum alternates between two values for ever
+    # (collisions conserve it, the walls reverse it): read at one step, k moves with the start by
+    # ~2.5e-4 (measured); the mean over two steps does not
+    pytest.importorskip("lbmpy")
+    image = _pack()
+    cold = lbm.solve(image, tolerance=1e-7, keep_flow=True)
+    at_rest = lbm.solve(image, tolerance=1e-7, start=_start_flow(cold.flow, 0.0, 0.0))
+    slower = lbm.solve(image, tolerance=1e-7, start=_start_flow(cold.flow, 0.9, 0.0))
+    assert cold.converged and at_rest.converged and slower.converged
+    assert at_rest.permeability == pytest.approx(cold.permeability, rel=1e-6)
+    assert slower.permeability == pytest.approx(cold.permeability, rel=1e-6)
+
+
+def _spheres(seed=3, n=40):
+    import numpy as np
+
+    from labkit.models.porescale.packing import Packing
+
+    rng = np.random.default_rng(seed)  # seeded: overlapping spheres between platens 0.5 apart, 1 x 1 periodic
+    return Packing(rng.random((n, 3)) * (1.0, 1.0, 0.5), np.full(n, 0.12), 1.0, 1.0, 0.0, 0.5)
+
+
+@pytest.mark.slow
+def test_a_solve_started_from_a_coarser_flow_settles_to_the_same_permeability():
+    pytest.importorskip("lbmpy")
+    packing = _spheres()
+    coarse = lbm.solve(voxelise(packing, 1 / 16, "walls"), keep_flow=True)
+    fine = voxelise(packing, 1 / 24, "walls")
+    cold = lbm.solve(fine, tolerance=1e-7)
+    warm = lbm.solve(fine, tolerance=1e-7, start=coarse.flow)
+    assert coarse.flow.velocity.shape == (3, 16, 16, 8) and warm.converged and cold.converged
+    # k from the flow field: its mean x velocity per unit of driving over the box
+    assert float(coarse.flow.velocity[0].mean()) == pytest.approx(coarse.permeability, rel=1e-3)
+    assert warm.permeability == pytest.approx(cold.permeability, rel=1e-5)  # 1.1e-6 measured

@@ -41,10 +41,27 @@ Scheme
   velocity is sum_i c_i f_i - g/2 (checked: force-driven plane Poiseuille flow then comes out
   parabolic with the walls halfway, the same for tau = 0.8 and 2 in 2-d, +0.35 % in k at 12 voxels
   across in 3-d).
-* Convergence: every :data:`CHECK_EVERY` = 100 steps the residual
-  r = |<u>_t - <u>_{t-100}| / |<u>_t| is computed; the solve has converged at r < :data:`TOLERANCE`
-  = 1e-6. Past ``max_steps`` the solve stops, and the result says it has not converged and
-  gives its residual.
+* Convergence: every :data:`CHECK_EVERY` = 50 steps <u_x> is recorded; the residual is the estimated
+  remaining relative error of k, |<u>_inf - <u>_t| / |<u>_t|, from the last four records
+  (:func:`remaining_error`: the last change times q / (1 - q), q the slower of the last two decay ratios;
+  infinite while <u> does not decay geometrically). The solve has converged at a residual below
+  :data:`TOLERANCE` = 1e-4, or where <u> changes by less than :data:`RESIDUAL_FLOOR` x TOLERANCE over a check
+  (float32's noise). 1e-4 is 600 times below the method's stated error (6 %) and far below the resolution
+  study's differences (percents), so the iteration error adds nothing that the study or the stated error
+  would show; the settling is geometric (ratio 0.4-0.6 a check on the bundled DEM packing), and a solve run
+  on to a residual of 1e-8 moves k by less than 1e-4 (``benchmarks/RESULTS.md``). Past ``max_steps`` the
+  solve stops, and the result says it has not converged and gives its residual.
+* Staggered mode: a cavity of fluid voxels closed by solid (and, weaker, the whole lattice) keeps a
+  period-2 oscillation that collisions do not damp (they conserve momentum; a one-voxel cavity bounces every
+  population back each step, so its x-momentum alternates j, g - j whatever the relaxation). Its amplitude
+  depends on the start, and a velocity read at one step carries it (2.5e-4 of k on a random pack of 24 x 24 x 12
+  voxels). k is therefore taken from the mean of <u_x> over the last two steps, where the period-2 part
+  cancels: the same k to 1e-9 whether the populations start at rest or from another flow.
+* Start (``start``): at rest, or from the flow of another solve of the same packing (the resolution
+  study's coarser image, :attr:`LBMResult.flow`), resampled trilinearly onto this image by the fraction of
+  the box along each axis and set as the equilibrium populations of its velocity and pressure (both scaled
+  to this lattice: u = K g / (nu dx^2), drho = 3 P g / dx with K, P the flow's velocity and pressure per
+  unit of driving). The steady state, and so k, does not depend on the start (above); the steps do.
 * Compilation: -O3 (:data:`OPTIMISATION`), not pystencils' default -Ofast, whose -ffast-math
   would set flush-to-zero in the whole process. Measured on a 64^3 simple
   cubic cell, 1000 steps, on the shared 2-core machine: 1.94 and 2.32 MLUPS with -O3 against
@@ -61,19 +78,22 @@ from __future__ import annotations
 
 import functools
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 __all__ = ["OPTIMISATION", "TAU", "TAUS", "FORCE", "CHECK_EVERY", "TOLERANCE", "MAX_STEPS", "PRECISION", "PRECISIONS",
-           "LBMResult", "solve"]
+           "RESIDUAL_FLOOR", "Flow", "LBMResult", "remaining_error", "solve"]
 
 TAU = 2.0
 #: The relaxation times :func:`solve` chooses from (:func:`relaxation_time`), each a kernel of its own.
 TAUS = (0.6, 0.8, 1.0, 1.4, 2.0)
 FORCE = 1e-6
-CHECK_EVERY = 100
-TOLERANCE = 1e-6
+CHECK_EVERY = 50
+TOLERANCE = 1e-4
+#: A change of <u> over one check below RESIDUAL_FLOOR x tolerance (relative to <u>) also ends a solve: at the
+#: precision's noise the decay ratio of :func:`remaining_error` is not defined (see the module doc).
+RESIDUAL_FLOOR = 0.01
 #: Default iteration cap.
 MAX_STEPS = 200_000
 #: Floating-point types of the populations, and the default (see the module doc).
@@ -102,6 +122,10 @@ class LBMResult:
         Million lattice updates per second of the time loop (all voxels counted).
     tau : float
         Relaxation time of the even moments used [time steps].
+    history : tuple of float
+        The superficial velocity <u_x> [lattice units] at every check, in order.
+    flow : Flow or None
+        The flow field at the end (``keep_flow``), to start another solve from.
     """
 
     permeability: float
@@ -111,6 +135,28 @@ class LBMResult:
     seconds: float
     mlups: float
     tau: float = TAU
+    history: tuple = ()
+    flow: Flow | None = field(default=None, repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class Flow:
+    """A solve's flow field in units that do not depend on the lattice, to start another solve from.
+
+    Attributes
+    ----------
+    velocity : numpy.ndarray
+        (3, nx, ny, nz) float32: u nu / g dx^2 [m^2], the local velocity per unit of driving (its mean
+        along x over the box is the permeability k).
+    pressure : numpy.ndarray
+        (nx, ny, nz) float32: p / g dx [m], the pressure deviation per unit of driving (p = c_s^2 drho).
+    voxel_size : float
+        dx of the image it was solved on [m].
+    """
+
+    velocity: np.ndarray
+    pressure: np.ndarray
+    voxel_size: float
 
 
 #: Optimisation flags of the generated C (g++/clang++): pystencils' default, -Ofast, implies
@@ -247,8 +293,96 @@ def relaxation_time(porosity, surface, length) -> float:
     return min(TAUS, key=lambda t: (settling_steps(porosity, surface, length, t), -t))
 
 
+def remaining_error(history) -> float:
+    """Estimated |<u>_inf - <u>_n| / |<u>_n| from the last four checks' superficial velocities (see the module doc).
+
+    With d_j the change of <u> over check j and q = max(|d_n / d_(n-1)|, |d_(n-1) / d_(n-2)|) (the slower of the
+    last two decay ratios), a geometric tail gives |d_n| q / (1 - q). Infinite with fewer than four checks, or
+    where the changes do not shrink (q >= 1: still accelerating, or growing). 0 where <u> has stopped changing.
+
+    >>> round(remaining_error([1.0 - 0.5**n for n in range(1, 6)]), 12)  # 1 - 2^-n: the rest is 2^-5 of 0.97
+    0.032258064516
+    >>> remaining_error([0.1, 0.2, 0.3, 0.4])  # linear growth: no estimate
+    inf
+    """
+    if len(history) < 4 or history[-1] == 0:
+        return float("inf")
+    u = np.asarray(history[-4:], dtype=np.float64)
+    d = np.diff(u)
+    if d[2] == 0 and d[1] == 0:
+        return 0.0
+    if d[1] == 0 or d[0] == 0:
+        return float("inf")
+    q = max(abs(d[2] / d[1]), abs(d[1] / d[0]))
+    if not q < 1:
+        return float("inf")
+    return float(abs(d[2]) * q / (1 - q) / abs(u[-1]))
+
+
+def _resample(values, shape, periodic):
+    """Trilinear resampling of a cell-centred (nx, ny, nz) field onto ``shape``, each axis mapped by its
+    fraction of the box (the images of one packing at two resolutions span the same box to dx/2);
+    ``periodic`` per axis wraps, otherwise the end values continue."""
+    out = np.asarray(values, dtype=np.float32)
+    for axis, (n_new, wrap) in enumerate(zip(shape, periodic)):
+        n_old = out.shape[axis]
+        if n_old == n_new:
+            continue
+        c = (np.arange(n_new) + 0.5) * (n_old / n_new) - 0.5
+        lo = np.floor(c).astype(int)
+        w = (c - lo).astype(np.float32)
+        hi = lo + 1
+        if wrap:
+            lo, hi = lo % n_old, hi % n_old
+        else:
+            lo, hi = np.clip(lo, 0, n_old - 1), np.clip(hi, 0, n_old - 1)
+        w = w.reshape([-1 if a == axis else 1 for a in range(out.ndim)])
+        out = np.take(out, lo, axis=axis) * (1 - w) + np.take(out, hi, axis=axis) * w
+    return out
+
+
+_WEIGHTS = {0: 1.0 / 3.0, 1: 1.0 / 18.0, 2: 1.0 / 36.0}  # D3Q19 weights by |c|^2
+
+
+def _start_populations(pdfs, flow, image, solid, directions, nu):
+    """Fill the interior of ``pdfs`` (q, z, y, x) with the equilibrium of ``flow`` resampled onto ``image``
+    (its fluid: not ``solid``)
+    (zero-centred incompressible equilibrium, He & Luo 1997:
+    f_i - w_i = w_i (drho + 3 c_i.u + 9/2 (c_i.u)^2 - 3/2 u.u)), 0 in the solid."""
+    shape = solid.shape
+    periodic = (True, True, image.boundary != "walls")
+    dx = image.voxel_size
+    fluid = (~solid).astype(np.float32)
+    u = [_resample(flow.velocity[a], shape, periodic) * np.float32(FORCE / (nu * dx**2)) * fluid for a in range(3)]
+    u[0] += np.float32(0.5 * FORCE) * fluid  # the stored populations' first moment is u + g/2
+    drho = _resample(flow.pressure, shape, periodic) * np.float32(3.0 * FORCE / dx) * fluid
+    usq = u[0] ** 2 + u[1] ** 2 + u[2] ** 2
+    inner = pdfs[:, 1:-1, 1:-1, 1:-1]
+    for i, c in enumerate(directions):
+        cu = c[0] * u[0] + c[1] * u[1] + c[2] * u[2]
+        f = np.float32(_WEIGHTS[int(np.dot(c, c))]) * (drho + 3 * cu + 4.5 * cu * cu - 1.5 * usq) * fluid
+        inner[i] = f.transpose(2, 1, 0)
+
+
+def _flow(pdfs, directions, solid, dx, nu):
+    """The :class:`Flow` of the populations (q, z, y, x) on an image of ``solid`` and voxel size ``dx``."""
+    inner = pdfs[:, 1:-1, 1:-1, 1:-1]
+    fluid = ~solid.transpose(2, 1, 0)
+    drho = inner.sum(axis=0, dtype=np.float64)
+    velocity = np.empty((3, *solid.shape), dtype=np.float32)
+    for a in range(3):
+        j = np.zeros(inner.shape[1:], dtype=np.float64)
+        for i in np.flatnonzero(directions[:, a] != 0):
+            j += directions[i, a] * inner[i]
+        if a == 0:
+            j -= 0.5 * FORCE * fluid
+        velocity[a] = (j * fluid * (nu * dx**2 / FORCE)).transpose(2, 1, 0)
+    pressure = (drho * fluid * (dx / (3.0 * FORCE))).transpose(2, 1, 0).astype(np.float32)
+    return Flow(velocity, pressure, float(dx))
+
+
 def solve(image, *, tau: float | None = None, max_steps: int = MAX_STEPS, tolerance: float = TOLERANCE,
-          progress=None, precision: str = PRECISION) -> LBMResult:
+          progress=None, precision: str = PRECISION, start: Flow | None = None, keep_flow: bool = False) -> LBMResult:
     """Permeability along x of a voxel image by the lattice-Boltzmann method (see the module doc).
 
     Parameters
@@ -267,6 +401,12 @@ def solve(image, *, tau: float | None = None, max_steps: int = MAX_STEPS, tolera
     precision : {"float32", "float64"}
         Floating-point type of the populations (:data:`PRECISION`; the sums of the convergence
         check and of k are in float64 either way).
+    start : Flow, optional
+        The flow of another solve of the same packing (another resolution): the populations start at
+        its equilibrium, resampled onto this image (:func:`_start_populations`), not at rest. The
+        steady state, and so k, does not depend on the start; the steps to reach it do.
+    keep_flow : bool
+        Return the flow field at the end (:attr:`LBMResult.flow`).
 
     Returns
     -------
@@ -293,6 +433,8 @@ def solve(image, *, tau: float | None = None, max_steps: int = MAX_STEPS, tolera
     pdfs = np.zeros((_Q, nz + 2, ny + 2, nx + 2), dtype=dtype)
     tmp = np.zeros_like(pdfs)
     nu = (tau - 0.5) / 3.0
+    if start is not None:
+        _start_populations(pdfs, start, image, solid, directions, nu)
     up, down = np.flatnonzero(directions[:, 0] == 1), np.flatnonzero(directions[:, 0] == -1)
     n_cells = solid.size  # the superficial velocity is the mean over the pack's box, platens excluded
     n_fluid = int(n_cells - np.count_nonzero(solid))
@@ -303,8 +445,8 @@ def solve(image, *, tau: float | None = None, max_steps: int = MAX_STEPS, tolera
         momentum = float(inner[up].sum(dtype=np.float64)) - float(inner[down].sum(dtype=np.float64))
         return momentum / n_cells - 0.5 * FORCE * n_fluid / n_cells
 
-    steps, previous, residual = 0, None, np.inf
-    start = time.perf_counter()
+    steps, residual, converged, history = 0, np.inf, False, []
+    t0 = time.perf_counter()
     while steps < max_steps:
         for _ in range(CHECK_EVERY):
             _exchange(pdfs, plan)
@@ -312,14 +454,18 @@ def solve(image, *, tau: float | None = None, max_steps: int = MAX_STEPS, tolera
             pdfs, tmp = tmp, pdfs
         steps += CHECK_EVERY
         u = mean_velocity(pdfs)
-        if previous is not None:
-            residual = abs(u - previous) / abs(u) if u != 0 else np.inf
+        history.append(u)
+        if len(history) > 1:
+            change = abs(u - history[-2]) / abs(u) if u != 0 else np.inf
+            residual = remaining_error(history)
+            converged = residual < tolerance or change < RESIDUAL_FLOOR * tolerance
             if progress is not None:
                 progress(steps, residual)
-            if residual < tolerance:
+            if converged:
                 break
-        previous = u
-    seconds = time.perf_counter() - start
-    k = nu * mean_velocity(pdfs) / FORCE * image.voxel_size ** 2
-    return LBMResult(float(k), steps, float(residual), bool(residual < tolerance), seconds,
-                     n_cells * steps / seconds / 1e6 if seconds > 0 else 0.0, float(tau))
+    seconds = time.perf_counter() - t0
+    # the mean over the last two steps (tmp holds the populations of the step before; see the module doc)
+    k = nu * 0.5 * (mean_velocity(pdfs) + mean_velocity(tmp)) / FORCE * image.voxel_size ** 2
+    return LBMResult(float(k), steps, float(residual), bool(converged), seconds,
+                     n_cells * steps / seconds / 1e6 if seconds > 0 else 0.0, float(tau), tuple(history),
+                     _flow(pdfs, directions, solid, image.voxel_size, nu) if keep_flow else None)

@@ -40,6 +40,12 @@ REFINEMENT = math.sqrt(2.0)
 DEFAULT_RESOLUTION = 10.0
 #: Fewest voxels across the median diameter a solve is asked at (the study's coarsest is R / 2).
 MIN_RESOLUTION = 2.0
+#: Whether the resolution study's lattice-Boltzmann solves (coarsest first) each start from the flow of the
+#: one before (:func:`labkit.models.porescale.lbm.solve`'s ``start``). Off: started so, a solve's <u_x> settles
+#: at once while a slower pressure mode of the start is still there, and the convergence test on <u_x> stops
+#: it early (the bundled DEM packing at 10000 psi, 14.1 voxels per diameter from the flow at 10: stopped after
+#: 200 steps with k 1.1e-4 from its settled value, its estimated error 7e-6).
+WARM_START = False
 
 #: What PoreSpy raises on a pore space it cannot split into a network (too few or no pores).
 _EXTRACTION_ERRORS = (IndexError, ValueError, KeyError, ZeroDivisionError)
@@ -97,12 +103,16 @@ class PackResult:
     details: dict = field(default_factory=dict)
 
 
-def _solve(method, image, details, findings, where, path=None):
+def _solve(method, image, details, findings, where, path=None, start=None, keep_flow=False):
+    """k of one image [m^2]; with ``keep_flow`` (lbm) also the flow field to start the next solve from."""
     if method.name == "lbm":
         from labkit.models.porescale import lbm
 
-        result = lbm.solve(image)
-        details.update(steps=result.steps, residual=result.residual, mlups=round(result.mlups, 3), tau=result.tau)
+        result = lbm.solve(image, start=start, keep_flow=keep_flow)
+        details.update(steps=result.steps, residual=result.residual, mlups=round(result.mlups, 3), tau=result.tau,
+                       warm_start=start is not None)
+        if keep_flow:
+            details["_flow"] = result.flow
         if not result.converged:
             findings.append(f"{where}: the lattice-Boltzmann solve stopped at its cap of {result.steps:,} steps "
                             f"with residual {result.residual:.2e} (converged means < {lbm.TOLERANCE:g}); "
@@ -234,14 +244,18 @@ def pack_permeability(packing, method="lbm", *, resolution=None, boundary="walls
         return PackResult(kozeny_carman.permeability(packing, boundary), 0.0, findings,
                           {"porosity": phi, "specific_surface_per_m": s_v})
     where = f"{packing.closure_stress / PSI:,.0f} psi"
-    runs = []
     resolutions = [resolution / REFINEMENT**j for j in range(3 if study else 1)]
-    for j, res in enumerate(resolutions):
+    runs = [None] * len(resolutions)
+    flow = None  # coarsest first: each lattice-Boltzmann solve starts from the flow of the one before
+    for j in reversed(range(len(resolutions))):
+        res = resolutions[j]
         img = image if j == 0 else vox.voxelise(packing, vox.voxel_size_for(packing, res), boundary, max_voxels, path)
         detail = {"resolution": round(res, 4), "voxels": int(img.solid.size), "porosity": round(img.porosity, 6)}
-        detail["permeability_m2"] = _solve(m, img, detail, findings if j == 0 else [], where, path)
+        detail["permeability_m2"] = _solve(m, img, detail, findings if j == 0 else [], where, path,
+                                           start=flow if WARM_START else None, keep_flow=WARM_START and j > 0)
+        flow = detail.pop("_flow", None)
         detail["voxel_size_m"] = img.voxel_size
-        runs.append(detail)
+        runs[j] = detail
     k = runs[0]["permeability_m2"]
     details = {"runs": runs, "median_throat_voxels": round(throat, 2)}
     u = 0.0
