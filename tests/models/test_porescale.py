@@ -234,3 +234,15 @@ def test_bad_packings_exit_2_with_one_line(cli, tmp_path):
               "10000", "--out", str(tmp_path / "o.csv"))
     assert run.returncode == 2 and "--max-voxels" in run.stderr
     assert not (tmp_path / "o.csv").exists()
+
+
+def test_the_throat_measured_on_a_coarser_image_is_scaled_to_the_resolution():
+    pytest.importorskip("porespy")
+    # simple cubic c = 0.216: every window is sqrt2 - 2a periods across, 0.670 periods = 0.905 d
+    c = 0.216
+    p = simple_cubic(c, cells=2)
+    a = (3 * c / (4 * math.pi)) ** (1 / 3)
+    fine, coarse = (vox.voxelise(p, vox.voxel_size_for(p, r), "periodic") for r in (20, 10))
+    closed, d_t, findings = screen(p, fine, 20, throat_image=coarse, throat_resolution=10)
+    assert not closed and not findings
+    assert d_t == pytest.approx((math.sqrt(2) - 2 * a) / (2 * a) * 20, abs=2.0)  # 18.1 voxels at 20 per diameter

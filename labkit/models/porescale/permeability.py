@@ -8,7 +8,9 @@ For each closure stress: the packing is checked (:func:`~.packing.check_packing`
   and the fine value is written with u_num from the three (:func:`~.study.grid_convergence`).
 
 Before a solve, at the finest resolution: a pack with no connected pore path along x has
-k = 0, with a finding; a median throat (:func:`~.voxelise.median_throat_voxels`) narrower
+k = 0, with a finding; a median throat (:func:`~.voxelise.median_throat_voxels`; for ``lbm`` measured
+on the image at R / 2, the study's coarsest, and doubled: the extraction takes ~4 us of CPU a voxel,
+as long as ~90 lattice-Boltzmann steps, and the throats scale with the resolution) narrower
 than :data:`~.voxelise.MIN_THROAT_VOXELS` voxels gives a finding naming the resolution that
 would resolve it (and the controlling throat, :func:`~.voxelise.critical_throat_voxels`). A lattice-Boltzmann solve that stops at its iteration cap gives a finding with its
 residual. The curve has permeability, width = top - bottom, conductivity = k w, and their
@@ -115,7 +117,8 @@ def _solve(method, image, details, findings, where, path=None, start=None, keep_
             details["_flow"] = result.flow
         if not result.converged:
             findings.append(f"{where}: the lattice-Boltzmann solve stopped at its cap of {result.steps:,} steps "
-                            f"with residual {result.residual:.2e} (converged means < {lbm.TOLERANCE:g}); "
+                            f"with an estimated remaining error of k of {result.residual:.2e} (converged means < "
+                            f"{lbm.TOLERANCE:g}); "
                             "its permeability is not a converged value")
         return result.permeability
 
@@ -128,8 +131,13 @@ def _solve(method, image, details, findings, where, path=None, start=None, keep_
             from None
 
 
-def screen(packing, image, resolution, throat=True, max_voxels=None):
+def screen(packing, image, resolution, throat=True, max_voxels=None, throat_image=None, throat_resolution=None):
     """The checks before a solve: (closed pack?, median throat in voxels, findings).
+
+    The median throat is measured on ``image``, or on ``throat_image`` (the same packing at
+    ``throat_resolution`` voxels per diameter) and scaled to ``resolution`` by the ratio of the two
+    (the throats scale with the resolution; the bundled DEM packing at 20 voxels per diameter: 8.49
+    voxels measured, 8.94 from the image at 10, 8.00 from the one at 14.1).
 
     A pack with no face-connected pore path along x is closed (k = 0, a finding); otherwise,
     where ``throat``, a median throat narrower than :data:`~.voxelise.MIN_THROAT_VOXELS` voxels
@@ -144,12 +152,22 @@ def screen(packing, image, resolution, throat=True, max_voxels=None):
                            "voxels per diameter: a closed pack, k = 0"]
     if not throat:
         return False, math.nan, []
+    measured, scale, note = image, 1.0, ""
+    if throat_image is not None:
+        measured, scale = throat_image, resolution / throat_resolution
+        note = f" (measured at {throat_resolution:.3g} voxels per diameter, times {scale:.3g})"
     try:
-        d_t = vox.median_throat_voxels(image)
+        try:
+            d_t = vox.median_throat_voxels(measured) * scale
+        except _EXTRACTION_ERRORS:
+            if measured is image:
+                raise
+            measured, scale, note = image, 1.0, ""  # too few pores in the coarser image: the image itself
+            d_t = vox.median_throat_voxels(image)
     except _EXTRACTION_ERRORS as exc:
         return False, 0.0, [f"{where}: the throats cannot be measured at {resolution:g} voxels per diameter "
                             f"({type(exc).__name__} in PoreSpy's network extraction: too few pores in the "
-                            f"{'x'.join(map(str, image.solid.shape))} image); the solve is not checked for "
+                            f"{'x'.join(map(str, measured.solid.shape))} image); the solve is not checked for "
                             "resolution"]
     findings = []
     if d_t < vox.MIN_THROAT_VOXELS:
@@ -160,12 +178,12 @@ def screen(packing, image, resolution, throat=True, max_voxels=None):
         budget = max_voxels if max_voxels is not None else vox.DEFAULT_MAX_VOXELS
         if not math.isfinite(needed) or image.solid.size * scale > budget:
             findings.append(f"{where}: the median throat is {d_t:.1f} voxels across at {resolution:g} voxels per "
-                            f"diameter, fewer than {vox.MIN_THROAT_VOXELS}, and the pack cannot be resolved within "
+                            f"diameter{note}, fewer than {vox.MIN_THROAT_VOXELS}, and the pack cannot be resolved within "
                             f"the limits: {vox.MIN_THROAT_VOXELS} voxels across it need an image of "
                             f"{image.solid.size * scale:,.3g} voxels, beyond --max-voxels {budget:,} ({control})")
         else:
             findings.append(f"{where}: the median throat is {d_t:.1f} voxels across at {resolution:g} voxels per "
-                            f"diameter, fewer than {vox.MIN_THROAT_VOXELS}: use --resolution {math.ceil(needed)} "
+                            f"diameter{note}, fewer than {vox.MIN_THROAT_VOXELS}: use --resolution {math.ceil(needed)} "
                             f"or more ({control})")
     return False, d_t, findings
 
@@ -173,7 +191,8 @@ def screen(packing, image, resolution, throat=True, max_voxels=None):
 def predicted_pack_seconds(packing, method="lbm", *, resolution=None, boundary="walls", study=True) -> float:
     """Predicted wall time of :func:`pack_permeability` on one packing [s], before anything is allocated.
 
-    The screen (one SNOW2 extraction of the finest image, for a voxel method) plus the solve at each
+    The screen (one SNOW2 extraction: for ``lbm`` of the image at R / 2, else of the finest) plus the solve
+    at each
     resolution of the study, each from the registry's cost model
     (:func:`~.registry.predicted_seconds`); image shapes from :func:`~.voxelise.image_shape`, the porosity
     and surface from the spheres (:func:`~.kozeny_carman.porosity_and_surface`).
@@ -189,8 +208,10 @@ def predicted_pack_seconds(packing, method="lbm", *, resolution=None, boundary="
         dx = vox.voxel_size_for(packing, resolution / REFINEMENT**j)
         nx, ny, nz = vox.image_shape(packing, dx)
         n = nx * ny * nz
-        if j == 0:
-            total += SNOW2_SECONDS_PER_VOXEL * n
+        if j == 0:  # the throat screen's extraction: of the image at R / 2 for lbm (:func:`pack_permeability`)
+            shape = vox.image_shape(packing, vox.voxel_size_for(packing, resolution / REFINEMENT**2)) \
+                if m.name == "lbm" else (nx, ny, nz)
+            total += SNOW2_SECONDS_PER_VOXEL * float(np.prod(shape))
         total += predicted_seconds(m.name, n, shape=(nx, ny, nz), boundary=boundary,
                                    porosity=phi if phi > 0 else None, surface=s_v * dx if phi > 0 else None)
     return total
@@ -227,7 +248,16 @@ def pack_permeability(packing, method="lbm", *, resolution=None, boundary="walls
     require(m)
     resolution = resolution_for(method, resolution)
     image = vox.voxelise(packing, vox.voxel_size_for(packing, resolution), boundary, max_voxels, path)
-    closed, throat, findings = screen(packing, image, resolution, throat=m.voxels, max_voxels=max_voxels)
+    resolutions = [resolution / REFINEMENT**j for j in range(3 if study else 1)]
+    images = {0: image}
+    throat_image = None
+    if m.name == "lbm":  # the throats from the image at R / 2 (the study's coarsest, which it solves anyway)
+        throat_image = vox.voxelise(packing, vox.voxel_size_for(packing, resolution / REFINEMENT**2), boundary,
+                                    max_voxels, path)
+        if study:
+            images[2] = throat_image
+    closed, throat, findings = screen(packing, image, resolution, throat=m.voxels, max_voxels=max_voxels,
+                                      throat_image=throat_image, throat_resolution=resolution / REFINEMENT**2)
     if closed:
         return PackResult(0.0, 0.0, findings, {"closed": True})
     if not m.voxels:
@@ -244,12 +274,12 @@ def pack_permeability(packing, method="lbm", *, resolution=None, boundary="walls
         return PackResult(kozeny_carman.permeability(packing, boundary), 0.0, findings,
                           {"porosity": phi, "specific_surface_per_m": s_v})
     where = f"{packing.closure_stress / PSI:,.0f} psi"
-    resolutions = [resolution / REFINEMENT**j for j in range(3 if study else 1)]
     runs = [None] * len(resolutions)
     flow = None  # coarsest first: each lattice-Boltzmann solve starts from the flow of the one before
     for j in reversed(range(len(resolutions))):
         res = resolutions[j]
-        img = image if j == 0 else vox.voxelise(packing, vox.voxel_size_for(packing, res), boundary, max_voxels, path)
+        img = images[j] if j in images else vox.voxelise(packing, vox.voxel_size_for(packing, res), boundary,
+                                                         max_voxels, path)
         detail = {"resolution": round(res, 4), "voxels": int(img.solid.size), "porosity": round(img.porosity, 6)}
         detail["permeability_m2"] = _solve(m, img, detail, findings if j == 0 else [], where, path,
                                            start=flow if WARM_START else None, keep_flow=WARM_START and j > 0)

@@ -133,17 +133,20 @@ def require(method: PorescaleMethod) -> None:
                           expected=f"the optional solvers: {INSTALL_HINT}")
 
 
-#: Update rate of a whole lattice-Boltzmann step (ghost exchange and the generated kernel, float32,
-#: OpenMP on both cores) assumed by :func:`predicted_seconds` [million voxels a second]: measured on this
-#: 2-core machine (``benchmarks/bench_lbm_rate.py``: 28-36 MLUPS a thread in CPU time); a machine shared
-#: with other work takes longer in proportion to the load.
-LBM_MLUPS = 25.0
+#: Update rate of a whole lattice-Boltzmann solve (ghost exchange, the generated kernel, the convergence checks
+#: and the set-up, float32, OpenMP on both cores) assumed by :func:`predicted_seconds` [million voxels a second]:
+#: 2 x 22.6 MLUPS, the rate per CPU second of a whole solve of the bundled DEM packing at 20 voxels per diameter
+#: (3.76 M voxels, 2 threads, ``benchmarks/RESULTS.md``); two threads keep 0.90 of one thread's rate per CPU
+#: second (28.3 against 31.3 MLUPS, the kernel and exchange alone), so a quiet 2-core machine gives about twice
+#: the rate per CPU second. A machine shared with other work takes longer in proportion to the load.
+LBM_MLUPS = 45.0
 #: Time steps of a lattice-Boltzmann solve: :data:`LBM_STEPS_PER_SETTLING` per settling time
 #: (:func:`labkit.models.porescale.lbm.settling_steps`, the slower start-up mode) plus :data:`LBM_STEPS_OFFSET`,
-#: fitted to the bundled synthetic DEM packing: at 7 voxels per diameter 2,000 steps (settling time 369) at
-#: tau = 2, 800 (123) at 1, 500 (74) at 0.8; at 10, 7.1 and 5 voxels per diameter 600-900 steps.
-LBM_STEPS_PER_SETTLING = 5.0
-LBM_STEPS_OFFSET = 300
+#: fitted (least squares, weighted by the voxels) to the 15 solves of the bundled synthetic DEM packing's curve at
+#: 20 voxels per diameter with its resolution study (20 / 14.1 / 10): 200-500 steps, settling times 80-180,
+#: 9.84e9 lattice updates in all (the convergence test of :func:`labkit.models.porescale.lbm.solve`).
+LBM_STEPS_PER_SETTLING = 1.34
+LBM_STEPS_OFFSET = 190
 #: One-off cost of the first voxel solve in a process [s]: PoreSpy's numba compilation for the throat screen
 #: and the generation of each lattice-Boltzmann kernel (about 3 s each once its compiled module is cached).
 SETUP_SECONDS = 15.0
