@@ -57,6 +57,10 @@ def test_remaining_error_of_a_geometric_tail():
     assert lbm.remaining_error([1.0, 2.0, 3.0, 4.0]) == float("inf")
     assert lbm.remaining_error([1.0, 2.0, 1.0, 2.0]) == float("inf")
     assert lbm.remaining_error([2.0, 2.0, 2.0, 2.0]) == 0.0
+    # <u> turning round after an overshoot (the bundled DEM packing at 10000 psi, 14.1 voxels per diameter,
+    # checks 2-5 relative to the settled value): the changes shrink 10x and 25x, not geometrically; the next
+    # ones change sign, and the value was still 2.2e-4 from the settled one
+    assert lbm.remaining_error([1 - 1.0e-2, 1 - 8.0e-4, 1 + 1.8e-4, 1 + 2.2e-4]) == float("inf")
 
 
 def _start_flow(flow, velocity=1.0, pressure=1.0):

@@ -43,10 +43,11 @@ Scheme
   across in 3-d).
 * Convergence: every :data:`CHECK_EVERY` = 50 steps <u_x> is recorded; the residual is the estimated
   remaining relative error of k, |<u>_inf - <u>_t| / |<u>_t|, from the last four records
-  (:func:`remaining_error`: the last change times q / (1 - q), q the slower of the last two decay ratios;
-  infinite while <u> does not decay geometrically). The solve has converged at a residual below
-  :data:`TOLERANCE` = 1e-4, or where <u> changes by less than :data:`RESIDUAL_FLOOR` x TOLERANCE over a check
-  (float32's noise). 1e-4 is 600 times below the method's stated error (6 %) and far below the resolution
+  (:func:`remaining_error`: the last change times q / (1 - q), q the slower of the last two decay ratios,
+  both in (0, 1) and within a factor 2 of each other; infinite while <u> does not decay geometrically, e.g.
+  where it turns round after an overshoot). The solve has converged at a residual below
+  :data:`TOLERANCE` = 1e-4, or where <u> changes by less than :data:`RESIDUAL_FLOOR` x TOLERANCE over two
+  checks in a row (float32's noise). 1e-4 is 600 times below the method's stated error (6 %) and far below the resolution
   study's differences (percents), so the iteration error adds nothing that the study or the stated error
   would show; the settling is geometric (ratio 0.4-0.6 a check on the bundled DEM packing), and a solve run
   on to a residual of 1e-8 moves k by less than 1e-4 (``benchmarks/RESULTS.md``). Past ``max_steps`` the
@@ -83,7 +84,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["OPTIMISATION", "TAU", "TAUS", "FORCE", "CHECK_EVERY", "TOLERANCE", "MAX_STEPS", "PRECISION", "PRECISIONS",
-           "RESIDUAL_FLOOR", "Flow", "LBMResult", "remaining_error", "solve"]
+           "RESIDUAL_FLOOR", "RATIO_SPREAD", "Flow", "LBMResult", "remaining_error", "solve"]
 
 TAU = 2.0
 #: The relaxation times :func:`solve` chooses from (:func:`relaxation_time`), each a kernel of its own.
@@ -91,9 +92,11 @@ TAUS = (0.6, 0.8, 1.0, 1.4, 2.0)
 FORCE = 1e-6
 CHECK_EVERY = 50
 TOLERANCE = 1e-4
-#: A change of <u> over one check below RESIDUAL_FLOOR x tolerance (relative to <u>) also ends a solve: at the
+#: Two changes of <u> in a row below RESIDUAL_FLOOR x tolerance (relative to <u>) also end a solve: at the
 #: precision's noise the decay ratio of :func:`remaining_error` is not defined (see the module doc).
 RESIDUAL_FLOOR = 0.01
+#: Largest ratio of the last two decay ratios that :func:`remaining_error` takes for a geometric tail.
+RATIO_SPREAD = 2.0
 #: Default iteration cap.
 MAX_STEPS = 200_000
 #: Floating-point types of the populations, and the default (see the module doc).
@@ -296,9 +299,11 @@ def relaxation_time(porosity, surface, length) -> float:
 def remaining_error(history) -> float:
     """Estimated |<u>_inf - <u>_n| / |<u>_n| from the last four checks' superficial velocities (see the module doc).
 
-    With d_j the change of <u> over check j and q = max(|d_n / d_(n-1)|, |d_(n-1) / d_(n-2)|) (the slower of the
-    last two decay ratios), a geometric tail gives |d_n| q / (1 - q). Infinite with fewer than four checks, or
-    where the changes do not shrink (q >= 1: still accelerating, or growing). 0 where <u> has stopped changing.
+    With d_j the change of <u> over check j, the last two decay ratios q_a = d_(n-1) / d_(n-2) and
+    q_b = d_n / d_(n-1) must both lie in (0, 1) and within a factor :data:`RATIO_SPREAD` of each other (a
+    geometric tail); then, with q the larger, the tail is |d_n| q / (1 - q). Otherwise (fewer than four checks,
+    still accelerating, an oscillation, or <u> turning round, where one small change says nothing) infinite.
+    0 where <u> has stopped changing.
 
     >>> round(remaining_error([1.0 - 0.5**n for n in range(1, 6)]), 12)  # 1 - 2^-n: the rest is 2^-5 of 0.97
     0.032258064516
@@ -313,9 +318,10 @@ def remaining_error(history) -> float:
         return 0.0
     if d[1] == 0 or d[0] == 0:
         return float("inf")
-    q = max(abs(d[2] / d[1]), abs(d[1] / d[0]))
-    if not q < 1:
+    q_a, q_b = d[1] / d[0], d[2] / d[1]
+    if not (0 < q_a < 1 and 0 < q_b < 1 and max(q_a, q_b) <= RATIO_SPREAD * min(q_a, q_b)):
         return float("inf")
+    q = max(q_a, q_b)
     return float(abs(d[2]) * q / (1 - q) / abs(u[-1]))
 
 
@@ -455,10 +461,10 @@ def solve(image, *, tau: float | None = None, max_steps: int = MAX_STEPS, tolera
         steps += CHECK_EVERY
         u = mean_velocity(pdfs)
         history.append(u)
-        if len(history) > 1:
-            change = abs(u - history[-2]) / abs(u) if u != 0 else np.inf
+        if len(history) > 2:
+            changes = np.abs(np.diff(history[-3:])) / abs(u) if u != 0 else np.full(2, np.inf)
             residual = remaining_error(history)
-            converged = residual < tolerance or change < RESIDUAL_FLOOR * tolerance
+            converged = residual < tolerance or bool(np.all(changes < RESIDUAL_FLOOR * tolerance))
             if progress is not None:
                 progress(steps, residual)
             if converged:
