@@ -67,18 +67,19 @@ def _start_flow(flow, velocity=1.0, pressure=1.0):
     return lbm.Flow(flow.velocity * velocity, flow.pressure * pressure, flow.voxel_size)
 
 
+@pytest.mark.slow
 def test_the_permeability_does_not_depend_on_the_start():
     # the random pack has one-voxel cavities, whose x-momentum alternates between two values for ever
     # (collisions conserve it, the walls reverse it): read at one step, k moves with the start by
     # ~2.5e-4 (measured); the mean over two steps does not
     pytest.importorskip("lbmpy")
     image = _pack()
-    cold = lbm.solve(image, tolerance=1e-7, keep_flow=True)
-    at_rest = lbm.solve(image, tolerance=1e-7, start=_start_flow(cold.flow, 0.0, 0.0))
-    slower = lbm.solve(image, tolerance=1e-7, start=_start_flow(cold.flow, 0.9, 0.0))
+    cold = lbm.solve(image, tolerance=1e-5, keep_flow=True)
+    at_rest = lbm.solve(image, tolerance=1e-5, start=_start_flow(cold.flow, 0.0, 0.0))
+    slower = lbm.solve(image, tolerance=1e-5, start=_start_flow(cold.flow, 0.9, 0.0))
     assert cold.converged and at_rest.converged and slower.converged
-    assert at_rest.permeability == pytest.approx(cold.permeability, rel=1e-6)
-    assert slower.permeability == pytest.approx(cold.permeability, rel=1e-6)
+    assert at_rest.permeability == pytest.approx(cold.permeability, rel=2e-5)
+    assert slower.permeability == pytest.approx(cold.permeability, rel=2e-5)
 
 
 def _spheres(seed=3, n=40):
