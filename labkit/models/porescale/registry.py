@@ -144,7 +144,8 @@ LBM_MLUPS = 45.0
 #: (:func:`labkit.models.porescale.lbm.settling_steps`, the slower start-up mode) plus :data:`LBM_STEPS_OFFSET`,
 #: fitted (least squares, weighted by the voxels) to the 15 solves of the bundled synthetic DEM packing's curve at
 #: 20 voxels per diameter with its resolution study (20 / 14.1 / 10): 200-500 steps, settling times 80-180,
-#: 9.84e9 lattice updates in all (the convergence test of :func:`labkit.models.porescale.lbm.solve`).
+#: 9.84e9 lattice updates in all; with the convergence test as it is (:func:`labkit.models.porescale.lbm.solve`)
+#: 200-500 steps and 1.019e10, against the 1.036e10 these constants predict.
 LBM_STEPS_PER_SETTLING = 1.34
 LBM_STEPS_OFFSET = 190
 #: One-off cost of the first voxel solve in a process [s]: PoreSpy's numba compilation for the throat screen
