@@ -49,10 +49,10 @@ Scheme
   :data:`TOLERANCE` = 1e-4, or where <u> changes by less than :data:`RESIDUAL_FLOOR` x TOLERANCE over two
   checks in a row (float32's noise). 1e-4 is 600 times below the method's stated error (6 %) and far below the resolution
   study's differences (percents), so the iteration error adds nothing that the study or the stated error
-  would show; the settling is geometric (ratio 0.4-0.6 a check on the bundled DEM packing), and a solve run
+  would show; the settling is geometric (ratio 0.6-0.75 a check on the bundled DEM packing), and a solve run
   on to a residual of 1e-8 moves k by less than 1e-4 (``benchmarks/RESULTS.md``). Past ``max_steps`` the
   solve stops, and the result says it has not converged and gives its residual.
-* Staggered mode: a cavity of fluid voxels closed by solid (and, weaker, the whole lattice) keeps a
+* Staggered mode: a cavity of fluid voxels closed by solid keeps a
   period-2 oscillation that collisions do not damp (they conserve momentum; a one-voxel cavity bounces every
   population back each step, so its x-momentum alternates j, g - j whatever the relaxation). Its amplitude
   depends on the start, and a velocity read at one step carries it (2.5e-4 of k on a random pack of 24 x 24 x 12
