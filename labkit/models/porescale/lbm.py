@@ -387,6 +387,22 @@ def _flow(pdfs, directions, solid, dx, nu):
     return Flow(velocity, pressure, float(dx))
 
 
+def _solid_flag(solid, walls, dtype):
+    """The (z, y, x) solid flag with one ghost layer: the periodic images, and for walls the platens in z."""
+    flag = np.pad(solid.transpose(2, 1, 0), 1, mode="wrap")
+    if walls:
+        flag[0] = flag[-1] = True
+    return np.ascontiguousarray(flag, dtype=dtype)
+
+
+def _converged(history, tolerance):
+    """(residual, converged) after a check (see the module doc)."""
+    u = history[-1]
+    changes = np.abs(np.diff(history[-3:])) / abs(u) if u != 0 else np.full(2, np.inf)
+    residual = remaining_error(history)
+    return residual, bool(residual < tolerance or np.all(changes < RESIDUAL_FLOOR * tolerance))
+
+
 def solve(image, *, tau: float | None = None, max_steps: int = MAX_STEPS, tolerance: float = TOLERANCE,
           progress=None, precision: str = PRECISION, start: Flow | None = None, keep_flow: bool = False) -> LBMResult:
     """Permeability along x of a voxel image by the lattice-Boltzmann method (see the module doc).
@@ -408,9 +424,8 @@ def solve(image, *, tau: float | None = None, max_steps: int = MAX_STEPS, tolera
         Floating-point type of the populations (:data:`PRECISION`; the sums of the convergence
         check and of k are in float64 either way).
     start : Flow, optional
-        The flow of another solve of the same packing (another resolution): the populations start at
-        its equilibrium, resampled onto this image (:func:`_start_populations`), not at rest. The
-        steady state, and so k, does not depend on the start; the steps to reach it do.
+        The flow of another solve of the same packing, resampled: the populations start at its equilibrium
+        (:func:`_start_populations`), not at rest; k does not depend on the start, the steps do.
     keep_flow : bool
         Return the flow field at the end (:attr:`LBMResult.flow`).
 
@@ -428,15 +443,10 @@ def solve(image, *, tau: float | None = None, max_steps: int = MAX_STEPS, tolera
         tau = relaxation_time(*_image_transport(solid, image.boundary))
     kernel, directions, _ = _kernel(float(tau), FORCE, precision)
     dtype = np.dtype(precision)
-    nx, ny, nz = solid.shape
     walls = image.boundary == "walls"
-    # (z, y, x) solid flag with one ghost layer: the periodic images, and for walls the platens in z
-    flag = np.pad(solid.transpose(2, 1, 0), 1, mode="wrap")
-    if walls:
-        flag[0] = flag[-1] = True
-    flag = np.ascontiguousarray(flag, dtype=dtype)
+    flag = _solid_flag(solid, walls, dtype)
     plan = _exchange_plan(directions, (0, 1) if walls else (0, 1, 2))
-    pdfs = np.zeros((_Q, nz + 2, ny + 2, nx + 2), dtype=dtype)
+    pdfs = np.zeros((_Q, *(n + 2 for n in solid.shape[::-1])), dtype=dtype)  # (q, z, y, x), one ghost layer
     tmp = np.zeros_like(pdfs)
     nu = (tau - 0.5) / 3.0
     if start is not None:
@@ -462,9 +472,7 @@ def solve(image, *, tau: float | None = None, max_steps: int = MAX_STEPS, tolera
         u = mean_velocity(pdfs)
         history.append(u)
         if len(history) > 2:
-            changes = np.abs(np.diff(history[-3:])) / abs(u) if u != 0 else np.full(2, np.inf)
-            residual = remaining_error(history)
-            converged = residual < tolerance or bool(np.all(changes < RESIDUAL_FLOOR * tolerance))
+            residual, converged = _converged(history, tolerance)
             if progress is not None:
                 progress(steps, residual)
             if converged:

@@ -250,14 +250,11 @@ def pack_permeability(packing, method="lbm", *, resolution=None, boundary="walls
     image = vox.voxelise(packing, vox.voxel_size_for(packing, resolution), boundary, max_voxels, path)
     resolutions = [resolution / REFINEMENT**j for j in range(3 if study else 1)]
     images = {0: image}
-    throat_image = None
     if m.name == "lbm":  # the throats from the image at R / 2 (the study's coarsest, which it solves anyway)
-        throat_image = vox.voxelise(packing, vox.voxel_size_for(packing, resolution / REFINEMENT**2), boundary,
-                                    max_voxels, path)
-        if study:
-            images[2] = throat_image
+        images[2] = vox.voxelise(packing, vox.voxel_size_for(packing, resolution / REFINEMENT**2), boundary,
+                                 max_voxels, path)
     closed, throat, findings = screen(packing, image, resolution, throat=m.voxels, max_voxels=max_voxels,
-                                      throat_image=throat_image, throat_resolution=resolution / REFINEMENT**2)
+                                      throat_image=images.get(2), throat_resolution=resolution / REFINEMENT**2)
     if closed:
         return PackResult(0.0, 0.0, findings, {"closed": True})
     if not m.voxels:
@@ -275,7 +272,7 @@ def pack_permeability(packing, method="lbm", *, resolution=None, boundary="walls
                           {"porosity": phi, "specific_surface_per_m": s_v})
     where = f"{packing.closure_stress / PSI:,.0f} psi"
     runs = [None] * len(resolutions)
-    flow = None  # coarsest first: each lattice-Boltzmann solve starts from the flow of the one before
+    flow = None  # coarsest first; with WARM_START each solve starts from the flow of the one before
     for j in reversed(range(len(resolutions))):
         res = resolutions[j]
         img = images[j] if j in images else vox.voxelise(packing, vox.voxel_size_for(packing, res), boundary,
