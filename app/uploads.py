@@ -3,6 +3,7 @@ imported when first needed: the first page does not wait for the workflows), cac
 settings; the layout preview of a stored file."""
 from __future__ import annotations
 
+import functools
 import json
 import threading
 from collections import OrderedDict
@@ -54,6 +55,13 @@ def sample_stored() -> dict:
     return _stored(SAMPLE_LOG.name, SAMPLE_LOG.read_bytes(), SAMPLE_CONFIG.read_bytes(), SAMPLE_CONFIG.name)
 
 
+@functools.cache
+def sample_sha256() -> str:
+    """The sha256 of the bundled sample log: its runs are processed through labkit's cache folder
+    (:func:`labkit.workflows.uploads.process_upload`'s ``cache``), so a new data folder copies them."""
+    return _work().file_sha256(SAMPLE_LOG)
+
+
 @st.cache_data(show_spinner=False, max_entries=32)
 def preview(raw_path: str, sha256: str, column_map_json: str, decimal: str | None):
     """The detected layout of a stored raw file (:func:`labkit.workflows.uploads.read_layout_of`), cached by
@@ -89,7 +97,7 @@ def processed(raw_path: str, sha256: str, name: str, config_json: str, column_ma
     work = _work()
     value = work.process_upload(raw_path, work.effective_config(config_json, viscosity, salinity),
                                 work.read_options(column_map_json, decimal), by=_by, progress=_progress,
-                                root=data_root())
+                                root=data_root(), cache=sha256 == sample_sha256())
     with _RESULTS_LOCK:
         _RESULTS[key] = value
         while len(_RESULTS) > 8:

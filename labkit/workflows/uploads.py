@@ -102,11 +102,14 @@ def catalog_conflict(sha256: str, config: dict, read: dict, root=None) -> dict |
     return None if same_cfg and same_read else old
 
 
-def process_upload(raw_path, config: dict, read: dict, *, by=None, progress=None, root=None):
+def process_upload(raw_path, config: dict, read: dict, *, by=None, progress=None, root=None, cache=False):
     """Add a stored log to the catalog, process it when needed and read its outputs back
     (:func:`labkit.workflows.load_outputs`): ``(ReductionResult, derived folder)``.
 
     ``by``: who, for the catalog's history (None: the OS user); ``progress(fraction, text)``.
+    ``cache``: a run folder processed before from the same bytes, configuration, read options and
+    processing code is copied from labkit's cache folder instead of processing the log again, and a
+    run processed here is kept there (:mod:`labkit.workflows.run_cache`).
     A :class:`ProcessingFailed` with the catalog's message when the run could not be processed.
     """
 
@@ -116,6 +119,8 @@ def process_upload(raw_path, config: dict, read: dict, *, by=None, progress=None
         run_id, new = cat.add(raw_path, config=config, meta={"added_via": "dashboard"}, read_options=read, by=by,
                               reason="dashboard upload")
         step(0.25, "reading, reducing and writing the outputs")
+        if cache:
+            _process_through_cache(cat, run_id)
         run = cat.ensure_processed(run_id)
         folder = cat.root
         if run["status"] != "processed" and new:  # a failed first attempt leaves no catalog run behind
@@ -128,6 +133,25 @@ def process_upload(raw_path, config: dict, read: dict, *, by=None, progress=None
     result.metadata["run_id"] = run_id
     step(1.0, "done")
     return result, str(out)
+
+
+def _process_through_cache(cat, run_id: int) -> None:
+    """Process catalog run ``run_id`` when it needs it, from the cache where a valid entry is there
+    (:func:`labkit.workflows.run_cache.copy_cached`), else as the catalog does; keep what was processed."""
+    from labkit.catalog.processing import current_key, process_task, task_args
+    from labkit.workflows import run_cache
+
+    run = cat.run(run_id)
+    if not cat.needs_processing(run)[0]:
+        return
+    key = current_key(run)
+    outcome = run_cache.copy_cached(cat.root, run, key)
+    if outcome is None:
+        outcome = process_task(*task_args(cat, run, key))
+        cat.finish(run, outcome)
+        run_cache.keep(cat.root, run, outcome)
+    else:
+        cat.finish(run, outcome)
 
 
 def read_layout_of(raw_path, column_map_json: str, decimal: str | None):
