@@ -49,7 +49,7 @@ _GATE = threading.Condition()
 _running = 0  # script runs in progress
 _importing = False  # the warm-up is importing (or processing the sample)
 _warmed = False
-_background = False  # a warm-up thread was started with the server (:func:`start_warm_up`)
+_background = False  # the launcher warmed before serving (:func:`warm_before_serving`)
 
 
 #: the packages two script runs can import at once only after either has imported them whole
@@ -128,8 +128,8 @@ def warm_up():
 
     Called at the end of a script run, after the page was sent, in the script's own thread, one
     module at a time while no other script runs (with one running, the end of a later run goes on).
-    Does nothing outside a Streamlit server (AppTest, a bare run), once done, or when
-    :func:`start_warm_up` warms in a thread of its own.
+    Does nothing outside a Streamlit server (AppTest, a bare run), once done, or when the launcher
+    warmed before serving (:func:`warm_before_serving`).
     """
     global _warmed
     from streamlit import runtime
@@ -139,42 +139,38 @@ def warm_up():
     _warmed = _warm_modules(wait=False)
 
 
-def start_warm_up(sample: bool = False):
-    """Warm, in a thread started with the server (``labkit dashboard``), what the pages need: once the
-    server has started, the modules of :data:`WARM_MODULES`, then with ``sample`` the bundled sample
-    run processed (the run ``labkit dashboard --sample`` opens), each while no script runs. A script run arriving
-    meanwhile waits only for the module (or the sample) in hand; its page then runs, and the
-    warm-up goes on after it."""
-    global _background
-    if _background:
-        return
-    _background = True
-
-    def warm():
-        _server_started()
-        _warm_modules()
-        if sample:
-            _exclusive(_process_sample)
-
-    threading.Thread(target=warm, name="labkit-warm-up", daemon=True).start()
+#: what the explorer's first view needs beside :data:`WARM_MODULES` (a run folder read back: xarray and
+#: netCDF4 for records.nc; the explorer's own formatting), imported before the server serves
+FIRST_VIEW_MODULES = ("labkit.workflows.uploads", "labkit.present.summaries", "labkit.present.uncertainty",
+                      "labkit.present.tables", "labkit.present.pdf", "xarray", "netCDF4", "page_errors", "sign_in",
+                      "uploads", "run_state", "panels")
 
 
-def _server_started(timeout: float = 60.0) -> None:
-    """Return once Streamlit's runtime has started (it then serves), or after ``timeout`` seconds: the
-    warm-up does not slow the server's own start."""
+def warm_before_serving(sample: bool = False) -> float:
+    """Import what the pages need (:data:`WARM_MODULES`, :data:`FIRST_VIEW_MODULES`) and, with ``sample``,
+    open the bundled sample run processed (from labkit's cache folder where it was processed before:
+    :func:`uploads.processed`), in the calling thread, before Streamlit starts (``labkit dashboard``:
+    app/launch.py). The first page and the first explorer then find it done; script runs' own
+    warm-up (:func:`warm_up`) does nothing. A module that fails to import is left to the page that
+    needs it. Returns the seconds it took."""
+    global _warmed, _background
+    import importlib
     import time
 
-    from streamlit import runtime
-    from streamlit.runtime.runtime import RuntimeState
-
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
+    t0 = time.perf_counter()
+    _background = True
+    for name in WARM_MODULES + FIRST_VIEW_MODULES:
         try:
-            if runtime.exists() and runtime.get_instance().state is not RuntimeState.INITIAL:
-                return
-        except Exception:  # noqa: BLE001 - a Streamlit without these: warm now
-            return
-        time.sleep(0.05)
+            importlib.import_module(name)
+        except Exception:  # noqa: BLE001 - reported by the page that needs it
+            pass
+    if sample:
+        try:
+            _process_sample()
+        except Exception:  # noqa: BLE001 - the page opening the sample shows the error
+            pass
+    _warmed = True
+    return time.perf_counter() - t0
 
 
 def _process_sample():

@@ -1,6 +1,6 @@
 """The dashboard's warm-up and its script runs take turns to import (app/support.py): a script run never
 imports while the warm-up does, the warm-up never imports while a script runs, and a script run's own
-warm-up never waits for another session's run. ``labkit dashboard`` starts the warm-up with the server
+warm-up never waits for another session's run. ``labkit dashboard`` warms before the server serves
 (app/launch.py)."""
 import threading
 import time
@@ -74,42 +74,69 @@ def test_a_script_runs_warm_up_does_not_wait_for_another_sessions_run(support, m
     assert support._warmed
 
 
-def test_the_launcher_warms_in_a_thread_what_the_pages_import(support, monkeypatch):
-    monkeypatch.setattr(support, "WARM_MODULES", ("labkit.io", "labkit_tests_no_such_module", "labkit.units"))
-    imported = []
+def test_the_launcher_warms_before_serving_what_the_pages_import(support, monkeypatch):
+    monkeypatch.setattr(support, "WARM_MODULES", ("labkit.io", "labkit_tests_no_such_module"))
+    monkeypatch.setattr(support, "FIRST_VIEW_MODULES", ("labkit.units",))
+    imported, processed = [], []
     import importlib
 
     original = importlib.import_module
-    monkeypatch.setattr(importlib, "import_module", lambda name: (imported.append(name), original(name))[1])
-    monkeypatch.setattr(support, "_server_started", lambda: None)
-    support.start_warm_up()
-    deadline = time.monotonic() + 60
-    while len(imported) < 2 and time.monotonic() < deadline:
-        time.sleep(0.05)
-    time.sleep(0.2)
-    # in order, and a module that fails to import ends the warm-up (its page reports it)
-    assert imported == ["labkit.io", "labkit_tests_no_such_module"]
-    support.warm_up()  # a script run's own warm-up leaves it to the thread
-    assert imported == ["labkit.io", "labkit_tests_no_such_module"]
-
-
-def test_the_launchers_warm_up_waits_for_the_server_to_start(support, monkeypatch):
-    from types import SimpleNamespace
-
-    from streamlit.runtime.runtime import RuntimeState
-
-    server = SimpleNamespace(state=RuntimeState.INITIAL)
+    asked = ("labkit.io", "labkit_tests_no_such_module", "labkit.units")  # (the packages import others so too)
+    monkeypatch.setattr(importlib, "import_module",
+                        lambda name, *a: (name in asked and imported.append(name), original(name, *a))[1])
+    monkeypatch.setattr(support, "_process_sample", lambda: processed.append(True))
+    support.warm_before_serving()
+    # in order, in the calling thread, and a module that fails to import leaves the rest to do
+    assert imported == ["labkit.io", "labkit_tests_no_such_module", "labkit.units"] and not processed
     monkeypatch.setattr("streamlit.runtime.exists", lambda: True)
-    monkeypatch.setattr("streamlit.runtime.get_instance", lambda: server)
-    t0 = time.monotonic()
-    support._server_started(timeout=0.5)  # never started: gives up after the timeout
-    assert time.monotonic() - t0 >= 0.5
-    done = threading.Event()
-    t = _in_thread(lambda: (support._server_started(timeout=30), done.set()))
-    assert not done.wait(0.3)
-    server.state = RuntimeState.NO_SESSIONS_CONNECTED
-    t.join(5)
-    assert done.is_set()
+    support.warm_up()  # a script run's own warm-up has nothing left to do
+    assert imported == ["labkit.io", "labkit_tests_no_such_module", "labkit.units"]
+    support.warm_before_serving(sample=True)
+    assert processed == [True]
+
+
+def test_the_launchers_component_filter_agrees_with_streamlits(support, monkeypatch):
+    """app/launch.py's quicker filter of the distributions Streamlit scans for components gives
+    Streamlit's answer for every installed distribution and for made-up ones of each kind."""
+    import importlib.metadata
+    from email import message_from_string
+
+    from streamlit.components.v2 import manifest_scanner
+
+    import launch
+
+    full = manifest_scanner._is_likely_streamlit_component_package
+    monkeypatch.setattr(manifest_scanner, "_is_likely_streamlit_component_package", full)
+    assert launch.quick_component_filter()
+    quick = manifest_scanner._is_likely_streamlit_component_package
+    assert quick is not full and launch.quick_component_filter()
+    assert manifest_scanner._is_likely_streamlit_component_package is quick  # replaced once only
+
+    class Made:
+        """A distribution with only a METADATA file (``text``)."""
+
+        def __init__(self, text):
+            self.text = text
+
+        def read_text(self, name):
+            return self.text if name == "METADATA" else None
+
+        @property
+        def metadata(self):
+            return message_from_string(self.text)
+
+        @property
+        def name(self):
+            return self.metadata["Name"]
+
+    made = [Made("Metadata-Version: 2.1\n" + t) for t in (
+        "Name: st-aggrid\nSummary: a grid\n", "Name: St_Thing\n", "Name: plain\nSummary: A Streamlit helper\n",
+        "Name: plain\nRequires-Dist: streamlit>=1.30\n", "Name: plain\nSummary: nothing of the kind\n",
+        "Name: stats-thing\n")]
+    dists = list(importlib.metadata.distributions()) + made
+    answers = [(full(d), quick(d)) for d in dists]
+    assert [a for a, _ in answers] == [b for _, b in answers]
+    assert [a for a, _ in answers[-len(made):]] == [True, True, True, True, False, False]
 
 
 def test_two_script_runs_take_turns_until_pandas_and_plotly_are_imported(support, monkeypatch):
