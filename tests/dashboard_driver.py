@@ -42,10 +42,11 @@ def free_port() -> int:
 
 
 @contextmanager
-def streamlit_server(data_dir, timeout=60.0, launcher=False, env=None):
+def streamlit_server(data_dir, timeout=60.0, launcher=False, env=None, port=None):
     """Start ``streamlit run app/streamlit_app.py`` on 127.0.0.1 (``launcher``: ``app/launch.py``, as
-    ``labkit dashboard`` starts it, with ``env`` added); yield its URL; stop it."""
-    port = free_port()
+    ``labkit dashboard`` starts it, with ``env`` added), on ``port`` (None: a free one); yield its URL;
+    stop it."""
+    port = port or free_port()
     env = dict(os.environ, LABKIT_DATA=str(data_dir), STREAMLIT_BROWSER_GATHER_USAGE_STATS="false", **(env or {}))
     log = tempfile.TemporaryFile()
     run = [str(APP.with_name("launch.py"))] if launcher else ["-m", "streamlit", "run", str(APP)]
