@@ -90,7 +90,7 @@ def run_dashboard(args) -> int:
         env["LABKIT_PRELOAD_SAMPLE"] = "1"
     if args.data:
         env["LABKIT_DATA"] = args.data
-    # app/launch.py: `streamlit run` of the app, with the pages' warm-up started with the server
+    # app/launch.py: `streamlit run` of the app, after the pages' warm-up (before the server serves)
     cmd = [sys.executable, str(app.with_name("launch.py")), "--server.port", str(args.port),
            "--server.address", args.host, "--server.headless", "true", "--browser.gatherUsageStats", "false",
            "--server.maxUploadSize", f"{max(1, int(args.max_upload_mb + 0.999))}", "--client.toolbarMode", "minimal"]
