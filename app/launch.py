@@ -7,7 +7,9 @@
   dashboard --sample``) the bundled sample run opened (copied from labkit's cache folder where it was
   processed before). Imports and processing are CPU work under the interpreter's one lock: done in a
   thread beside Streamlit's start they slow that start by as much as they take, so they are done
-  first, in this thread, and the first page and the first explorer find them done;
+  first, in this thread, and the first page and the first explorer find them done; only what the
+  first page does not use (xarray, netCDF4) is imported once the server serves, while a browser
+  loads the page's scripts;
 * Streamlit's scan of the installed distributions for components (at its runtime's start) reads
   each distribution's metadata file as text before parsing it (:func:`quick_component_filter`).
 """

@@ -139,20 +139,30 @@ def warm_up():
     _warmed = _warm_modules(wait=False)
 
 
-#: what the explorer's first view needs beside :data:`WARM_MODULES` (a run folder read back: xarray and
-#: netCDF4 for records.nc; the explorer's own formatting), imported before the server serves
+#: what the explorer's first view needs beside :data:`WARM_MODULES` (the explorer's own formatting, the
+#: page modules), imported before the server serves
 FIRST_VIEW_MODULES = ("labkit.workflows.uploads", "labkit.present.summaries", "labkit.present.uncertainty",
-                      "labkit.present.tables", "labkit.present.pdf", "xarray", "netCDF4", "page_errors", "sign_in",
-                      "uploads", "run_state", "panels")
+                      "labkit.present.tables", "labkit.present.pdf", "page_errors", "sign_in", "uploads", "run_state",
+                      "panels")
+#: what reading a run folder back needs (records.nc), which the first page does not: imported once the
+#: server serves, while a browser loads the page's scripts (a script run waits for the module in hand)
+AFTER_SERVING_MODULES = ("xarray", "netCDF4")
 
 
 def warm_before_serving(sample: bool = False) -> float:
     """Import what the pages need (:data:`WARM_MODULES`, :data:`FIRST_VIEW_MODULES`) and, with ``sample``,
     open the bundled sample run processed (from labkit's cache folder where it was processed before:
     :func:`uploads.processed`), in the calling thread, before Streamlit starts (``labkit dashboard``:
-    app/launch.py). The first page and the first explorer then find it done; script runs' own
-    warm-up (:func:`warm_up`) does nothing. A module that fails to import is left to the page that
-    needs it. Returns the seconds it took."""
+    app/launch.py); then start a thread that imports :data:`AFTER_SERVING_MODULES` once the server
+    has started, each while no script runs (:func:`_exclusive`). The first page and the first
+    explorer find the work done; script runs' own warm-up (:func:`warm_up`) does nothing. A module
+    that fails to import is left to the page that needs it. Returns the seconds spent before serving.
+
+    Imports and processing are CPU work under the interpreter's one lock: in a thread beside
+    Streamlit's start they would slow it by as much as they take. Only the modules the first page
+    does not use are left for the time a browser spends loading the page's scripts, when the
+    server is otherwise idle.
+    """
     global _warmed, _background
     import importlib
     import time
@@ -164,13 +174,38 @@ def warm_before_serving(sample: bool = False) -> float:
             importlib.import_module(name)
         except Exception:  # noqa: BLE001 - reported by the page that needs it
             pass
-    if sample:
+    if sample:  # the sample read back imports AFTER_SERVING_MODULES too
         try:
             _process_sample()
         except Exception:  # noqa: BLE001 - the page opening the sample shows the error
             pass
     _warmed = True
-    return time.perf_counter() - t0
+    spent = time.perf_counter() - t0
+
+    def after_serving():
+        _server_started()
+        for name in AFTER_SERVING_MODULES:
+            _exclusive(lambda name=name: importlib.import_module(name))
+
+    threading.Thread(target=after_serving, name="labkit-warm-up", daemon=True).start()
+    return spent
+
+
+def _server_started(timeout: float = 60.0) -> None:
+    """Return once Streamlit's runtime has started (it then serves), or after ``timeout`` seconds."""
+    import time
+
+    from streamlit import runtime
+    from streamlit.runtime.runtime import RuntimeState
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            if runtime.exists() and runtime.get_instance().state is not RuntimeState.INITIAL:
+                return
+        except Exception:  # noqa: BLE001 - a Streamlit without these: warm now
+            return
+        time.sleep(0.02)
 
 
 def _process_sample():

@@ -77,11 +77,14 @@ def test_a_script_runs_warm_up_does_not_wait_for_another_sessions_run(support, m
 def test_the_launcher_warms_before_serving_what_the_pages_import(support, monkeypatch):
     monkeypatch.setattr(support, "WARM_MODULES", ("labkit.io", "labkit_tests_no_such_module"))
     monkeypatch.setattr(support, "FIRST_VIEW_MODULES", ("labkit.units",))
+    monkeypatch.setattr(support, "AFTER_SERVING_MODULES", ("labkit.config",))
+    served = threading.Event()
+    monkeypatch.setattr(support, "_server_started", lambda: served.wait(30))
     imported, processed = [], []
     import importlib
 
     original = importlib.import_module
-    asked = ("labkit.io", "labkit_tests_no_such_module", "labkit.units")  # (the packages import others so too)
+    asked = ("labkit.io", "labkit_tests_no_such_module", "labkit.units", "labkit.config")  # (not what they import)
     monkeypatch.setattr(importlib, "import_module",
                         lambda name, *a: (name in asked and imported.append(name), original(name, *a))[1])
     monkeypatch.setattr(support, "_process_sample", lambda: processed.append(True))
@@ -91,8 +94,36 @@ def test_the_launcher_warms_before_serving_what_the_pages_import(support, monkey
     monkeypatch.setattr("streamlit.runtime.exists", lambda: True)
     support.warm_up()  # a script run's own warm-up has nothing left to do
     assert imported == ["labkit.io", "labkit_tests_no_such_module", "labkit.units"]
+    support.begin_script_run()  # a page running when the server has started: the thread waits for it
+    served.set()
+    time.sleep(0.3)
+    assert "labkit.config" not in imported
+    support.end_script_run()
+    deadline = time.monotonic() + 30
+    while "labkit.config" not in imported and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert imported[3:] == ["labkit.config"]
     support.warm_before_serving(sample=True)
     assert processed == [True]
+
+
+def test_the_after_serving_warm_up_waits_for_the_server_to_start(support, monkeypatch):
+    from types import SimpleNamespace
+
+    from streamlit.runtime.runtime import RuntimeState
+
+    server = SimpleNamespace(state=RuntimeState.INITIAL)
+    monkeypatch.setattr("streamlit.runtime.exists", lambda: True)
+    monkeypatch.setattr("streamlit.runtime.get_instance", lambda: server)
+    t0 = time.monotonic()
+    support._server_started(timeout=0.5)  # never started: gives up after the timeout
+    assert time.monotonic() - t0 >= 0.5
+    done = threading.Event()
+    t = _in_thread(lambda: (support._server_started(timeout=30), done.set()))
+    assert not done.wait(0.3)
+    server.state = RuntimeState.NO_SESSIONS_CONNECTED
+    t.join(5)
+    assert done.is_set()
 
 
 def test_the_launchers_component_filter_agrees_with_streamlits(support, monkeypatch):
