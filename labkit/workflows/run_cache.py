@@ -86,8 +86,9 @@ def copy_cached(root, run: dict, key: str) -> dict | None:
 
 def keep(root, run: dict, outcome: dict) -> Path | None:
     """Copy the run folder of a successful ``outcome`` into the cache (written under a temporary name,
-    renamed into place whole; an entry already there is kept). The entry, or None when the cache is
-    off or not writable."""
+    renamed into place whole; an entry already there is kept), and remove the entries of the same run
+    name and read options under other keys (an earlier configuration or processing code): the cache
+    holds one entry a run. The entry, or None when the cache is off or not writable."""
     if not outcome.get("ok"):
         return None
     entry = entry_folder(run, outcome["key"])
@@ -104,4 +105,8 @@ def keep(root, run: dict, outcome: dict) -> Path | None:
     except OSError:  # a read-only cache, or another process kept the same entry first
         shutil.rmtree(tmp, ignore_errors=True)
         return entry if entry.is_dir() else None
+    suffix = entry.name.rsplit("-", 1)[1]
+    for other in entry.parent.glob(f"*-{suffix}"):
+        if other != entry and not other.name.startswith("."):
+            shutil.rmtree(other, ignore_errors=True)
     return entry

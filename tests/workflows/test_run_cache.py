@@ -1,6 +1,7 @@
 """A processed run copied from labkit's cache folder into a new data folder instead of processed again
 (labkit.workflows.run_cache, through process_upload(cache=True))."""
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -17,9 +18,21 @@ def _upload(root: Path):
                                   uploads.read_options("", None), root=root, cache=True)
 
 
+@pytest.fixture(scope="module")
+def kept(tmp_path_factory):
+    """The log processed once into a data folder, with the cache entry that processing kept."""
+    base = tmp_path_factory.mktemp("kept")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("LABKIT_CACHE_DIR", str(base / "cache"))
+        result, out = _upload(base / "a")
+    return base / "cache", result, Path(out)
+
+
 @pytest.fixture
-def cache(tmp_path, monkeypatch):
+def cache(tmp_path, monkeypatch, kept):
+    """A cache folder of this test's own, holding the entry of :func:`kept`."""
     folder = tmp_path / "cache"
+    shutil.copytree(kept[0], folder)
     monkeypatch.setenv("LABKIT_CACHE_DIR", str(folder))
     return folder / "runs"
 
@@ -31,8 +44,8 @@ def _no_processing(monkeypatch):
     monkeypatch.setattr("labkit.catalog.processing.process_task", refuse)
 
 
-def test_a_second_data_folder_copies_the_run_and_says_where_from(tmp_path, cache, monkeypatch):
-    first, out_first = _upload(tmp_path / "a")
+def test_a_second_data_folder_copies_the_run_and_says_where_from(tmp_path, cache, kept, monkeypatch):
+    _, first, out_first = kept
     (entry,) = cache.iterdir()  # kept once processed
     _no_processing(monkeypatch)
     second, out_second = _upload(tmp_path / "b")
@@ -47,7 +60,6 @@ def test_a_second_data_folder_copies_the_run_and_says_where_from(tmp_path, cache
 
 
 def test_an_entry_whose_files_changed_is_not_used(tmp_path, cache, monkeypatch):
-    _upload(tmp_path / "a")
     (entry,) = cache.iterdir()
     stages = entry / "stages.csv"
     stages.chmod(0o644)
@@ -60,6 +72,14 @@ def test_an_entry_whose_files_changed_is_not_used(tmp_path, cache, monkeypatch):
     result, out = _upload(tmp_path / "b")
     assert len(calls) == 1 and len(result.stages) == 4  # processed, not copied
     assert "copied_from" not in json.loads((Path(out) / "manifest.json").read_text())
+
+
+def test_the_cache_keeps_one_entry_a_run(tmp_path, cache):
+    (first,) = cache.iterdir()
+    stale = first.with_name("0" * 32 + first.name[32:])  # the same run under an earlier key
+    first.rename(stale)
+    _upload(tmp_path / "b")  # no valid entry under the current key: processed, kept, the stale one removed
+    assert [p.name for p in cache.iterdir()] == [first.name]
 
 
 def test_no_cache_folder_processes_as_before(tmp_path, monkeypatch):
