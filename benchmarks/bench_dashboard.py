@@ -55,7 +55,10 @@ before; the servers before that one find it empty.
 warm-up before the server serves); without it, ``streamlit run app/streamlit_app.py`` (the warm-up
 after the first page).
 
-    python benchmarks/bench_dashboard.py [--repeat 3] [--launcher]
+``--start-only`` measures only ``first_page_s``, ``explorer_after_start_s`` and
+``explorer_after_sample_start_s`` (:func:`start_repeats`), a few seconds a round.
+
+    python benchmarks/bench_dashboard.py [--repeat 3] [--launcher] [--start-only]
 
 Prints the best, median and worst of each, the date, the machine and its load average.
 """
@@ -192,6 +195,38 @@ def one_repeat(log: Path, launcher: bool = False) -> dict:
     return out
 
 
+def start_repeats(repeat: int, launcher: bool) -> list[dict]:
+    """``--start-only``: only the measures of a server's start, ``repeat`` rounds after one that is not
+    counted (it fills the browser's cache for the port and the cache folder with the processed sample,
+    which the rounds share). A round: a fresh server for ``first_page_s`` (and ``answering_s``, from
+    starting it to its health check answering), one for ``explorer_after_start_s``, and with
+    ``launcher`` one started with ``LABKIT_PRELOAD_SAMPLE=1`` for ``explorer_after_sample_start_s``;
+    each with a fresh data folder."""
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp, dd.chromium() as first:
+        cache, port = {"LABKIT_CACHE_DIR": str(Path(tmp) / "cache")}, dd.free_port()
+        for i in range(repeat + 1):
+            out = {}
+            t0 = time.perf_counter()
+            with dd.streamlit_server(Path(tmp) / f"{i}-first", launcher=launcher, env=cache, port=port) as url:
+                out["answering_s"] = time.perf_counter() - t0
+                first.get(url)
+                until(first, EC.presence_of_element_located((By.XPATH, "//h1[contains(., 'Upload a lab run')]")))
+                out["first_page_s"] = time.perf_counter() - t0
+            starts = [("explorer_after_start_s", cache)]
+            if launcher:
+                starts.append(("explorer_after_sample_start_s", {"LABKIT_PRELOAD_SAMPLE": "1", **cache}))
+            for name, env in starts:
+                with dd.streamlit_server(Path(tmp) / f"{i}-{name}", launcher=launcher, env=env, port=port) as url:
+                    t0 = time.perf_counter()
+                    first.get(f"{url}/explorer?run=sample")
+                    explorer_drawn(first)
+                    out[name] = time.perf_counter() - t0
+            if i:
+                rows.append(out)
+    return rows
+
+
 def cpu_times():
     """The machine's CPU times (user ... steal) from /proc/stat, or None off Linux."""
     try:
@@ -205,10 +240,15 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--launcher", action="store_true", help="start the servers as labkit dashboard does (app/launch.py)")
+    ap.add_argument("--start-only", action="store_true",
+                    help="only the first page and the explorer right after start (start_repeats)")
     args = ap.parse_args()
     log = ROOT / "sample_data" / "synthetic_run.tsv.gz"
     load_before, cpu_before = os.getloadavg(), cpu_times()
-    rows = [one_repeat(log, args.launcher) for _ in range(args.repeat)]
+    if args.start_only:
+        rows = start_repeats(args.repeat, args.launcher)
+    else:
+        rows = [one_repeat(log, args.launcher) for _ in range(args.repeat)]
     cpu_after = cpu_times()
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     chromium = subprocess.run([dd.CHROMIUM, "--version"], capture_output=True, text=True).stdout.strip()
@@ -219,7 +259,7 @@ def main():
         d = [a - b for a, b in zip(cpu_after, cpu_before)]
         print(f"  CPU during the run: {100 * (sum(d) - d[3] - d[4]) / sum(d):.0f} % busy, "
               f"{100 * d[7] / sum(d):.1f} % stolen by the host")
-    for k in ("first_page_s", "layout_s", "layout_at_once_s", "process_s", "sample_explorer_s", "qc_view_s",
+    for k in ("answering_s", "first_page_s", "layout_s", "layout_at_once_s", "process_s", "sample_explorer_s", "qc_view_s",
               "stress_view_s", "channel_view_s", "sample_explorer_cold_s", "explorer_after_start_s",
               "explorer_after_sample_start_s", "explorer_after_start_new_cache_s"):
         if k not in rows[0]:
