@@ -21,6 +21,10 @@ import shutil
 import time
 from pathlib import Path
 
+from labkit.constants import cache_dir
+from labkit.errors import LabkitError
+from labkit.runfolder.outputs import check_manifest
+
 __all__ = ["entry_folder", "copy_cached", "keep"]
 
 OUTCOME = "outcome.json"
@@ -28,8 +32,6 @@ OUTCOME = "outcome.json"
 
 def entry_folder(run: dict, key: str) -> Path | None:
     """The cache entry of catalog run ``run`` processed under derived ``key``; None when the cache is off."""
-    from labkit.constants import cache_dir
-
     root = cache_dir()
     if root is None:
         return None
@@ -39,9 +41,6 @@ def entry_folder(run: dict, key: str) -> Path | None:
 
 def _valid(entry: Path, run: dict, key: str) -> dict | None:
     """The entry's outcome when the entry belongs to ``run`` and its files check; None otherwise."""
-    from labkit.errors import LabkitError
-    from labkit.runfolder.outputs import check_manifest
-
     try:
         outcome = json.loads((entry / OUTCOME).read_text(encoding="utf-8"))
         manifest = check_manifest(entry)

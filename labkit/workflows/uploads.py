@@ -18,6 +18,8 @@ from labkit.io import load_channels, read_layout
 from labkit.io.channels import load_column_map
 from labkit.runfolder.outputs import load_outputs
 from labkit.catalog import Catalog
+from labkit.catalog import processing as catalog_processing
+from labkit.workflows import run_cache
 
 __all__ = ["viscosity_choices", "data_root", "store_upload", "parse_run_config", "config_fluid", "effective_config", "read_options",
            "catalog_conflict", "ProcessingFailed", "process_upload", "read_layout_of", "processed_catalog_run",
@@ -138,16 +140,13 @@ def process_upload(raw_path, config: dict, read: dict, *, by=None, progress=None
 def _process_through_cache(cat, run_id: int) -> None:
     """Process catalog run ``run_id`` when it needs it, from the cache where a valid entry is there
     (:func:`labkit.workflows.run_cache.copy_cached`), else as the catalog does; keep what was processed."""
-    from labkit.catalog.processing import current_key, process_task, task_args
-    from labkit.workflows import run_cache
-
     run = cat.run(run_id)
     if not cat.needs_processing(run)[0]:
         return
-    key = current_key(run)
+    key = catalog_processing.current_key(run)
     outcome = run_cache.copy_cached(cat.root, run, key)
     if outcome is None:
-        outcome = process_task(*task_args(cat, run, key))
+        outcome = catalog_processing.process_task(*catalog_processing.task_args(cat, run, key))
         cat.finish(run, outcome)
         run_cache.keep(cat.root, run, outcome)
     else:
