@@ -218,9 +218,19 @@ _INPUTS = (("q", "flow_rate"), ("dp", "differential_pressure"), ("w", "pack_widt
 
 
 def record_selector(records):
-    """What picks the records ``records`` (ascending indices, or None: all) out of an array: a slice
-    when they are one run of consecutive indices (so the records are a view, not a copy: the same
-    values in the same order), else ``records`` itself."""
+    """What picks the records ``records`` out of an array.
+
+    Parameters
+    ----------
+    records : numpy.ndarray of int or None
+        Ascending record indices; None for all records.
+
+    Returns
+    -------
+    slice or numpy.ndarray or None
+        A slice when the indices are one run of consecutive records (indexing with it gives a view,
+        not a copy: the same values in the same order), else ``records`` itself.
+    """
     if records is None or not isinstance(records, np.ndarray) or records.ndim != 1 or records.size == 0:
         return records
     first, last = int(records[0]), int(records[-1])
