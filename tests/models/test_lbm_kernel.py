@@ -39,9 +39,12 @@ def _pack():
 def test_relaxation_time_and_float32_leave_the_permeability():
     pytest.importorskip("lbmpy")
     image = _pack()
-    reference = lbm.solve(image, tau=lbm.TAU, precision="float64")
-    chosen = lbm.solve(image, precision="float64")
-    single = lbm.solve(image, precision="float32")
+    # tau is chosen for the rate at which the flow settles: at the default tolerance both solves stop within
+    # a check (50 steps) of each other on this small image; at 1e-6 the slower decay of tau = 2 shows
+    # (700 against 400 steps)
+    reference = lbm.solve(image, tau=lbm.TAU, precision="float64", tolerance=1e-6)
+    chosen = lbm.solve(image, precision="float64", tolerance=1e-6)
+    single = lbm.solve(image, precision="float32", tolerance=1e-6)
     assert reference.converged and chosen.converged and single.converged
     assert chosen.tau < lbm.TAU and chosen.steps < reference.steps
     assert chosen.permeability == pytest.approx(reference.permeability, rel=1e-3)
