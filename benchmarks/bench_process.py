@@ -22,16 +22,23 @@ LOG = ROOT / "sample_data" / "synthetic_run.tsv.gz"
 CONFIG = ROOT / "sample_data" / "synthetic_run.toml"
 
 
-def run(cmd):
+def run_measured(cmd, env=None, cwd=None):
+    """Wall time [s], CPU time (user + system of the child) [s] and peak RSS [MiB] of one child process."""
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env, cwd=cwd)
     _, status, usage = os.wait4(proc.pid, 0)
     elapsed = time.perf_counter() - t0
     err = proc.stderr.read().decode()
     proc.stderr.close()
     if os.waitstatus_to_exitcode(status) != 0:
         raise SystemExit(f"{cmd} failed:\n{err}")
-    return elapsed, usage.ru_maxrss / 1024.0  # MiB (Linux reports KiB)
+    return elapsed, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0  # MiB (Linux reports KiB)
+
+
+def run(cmd):
+    """Wall time [s] and peak RSS [MiB] of one child process."""
+    elapsed, _, rss = run_measured(cmd)
+    return elapsed, rss
 
 
 def main():

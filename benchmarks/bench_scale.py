@@ -26,7 +26,6 @@ import os
 import platform
 import shutil
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -36,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_process import run  # noqa: E402 - wall time [s] and peak RSS [MiB] of one child process
+from bench_process import run, run_measured  # noqa: E402 - wall time, CPU time, peak RSS of a child process
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "sample_data" / "synthetic_run.toml"
@@ -158,16 +157,7 @@ def run_cpu(cmd, tree=None):
     env.pop("PYTHONPATH", None)
     if tree is not None:
         env["PYTHONPATH"] = str(tree)
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env,
-                            cwd=tempfile.gettempdir())
-    _, status, usage = os.wait4(proc.pid, 0)
-    elapsed = time.perf_counter() - t0
-    err = proc.stderr.read().decode()
-    proc.stderr.close()
-    if os.waitstatus_to_exitcode(status) != 0:
-        raise SystemExit(f"{cmd} failed:\n{err}")
-    return elapsed, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0
+    return run_measured(cmd, env=env, cwd=tempfile.gettempdir())
 
 
 def against(args, work: Path):
