@@ -18,7 +18,7 @@ import stat
 from pathlib import Path
 
 __all__ = ["data_dir", "safe_filename", "store_raw", "raw_path", "StorageError", "refuse_overwrite", "FolderLock",
-           "folder_is_locked", "remove_dead_temporaries", "sha256_of"]
+           "folder_is_locked", "remove_dead_temporaries", "sha256_of", "file_digest"]
 
 DEFAULT_DATA_DIR = "labkit-data"
 
@@ -79,12 +79,16 @@ def store_raw(root, name: str, data: bytes) -> tuple[Path, str, bool]:
 
 
 def sha256_of(path) -> str:
-    """The sha256 hex digest of the file at ``path``, read in 1 MiB chunks."""
-    h = hashlib.sha256()
+    """The sha256 hex digest of the file at ``path``."""
+    return file_digest(path)[0]
+
+
+def file_digest(path) -> tuple[str, int]:
+    """``(sha256 hex digest, size in bytes)`` of the file at ``path``, both of the bytes read
+    (:func:`hashlib.file_digest`: one buffer reused, the GIL released while hashing)."""
     with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+        digest = hashlib.file_digest(fh, "sha256")
+        return digest.hexdigest(), fh.tell()
 
 
 def _identity(path):

@@ -4,7 +4,10 @@ A long log's reduction makes many temporary arrays of the log's length (8 bytes 
 glibc serves blocks above its mmap threshold (at most 32 MiB by default) with fresh ``mmap``
 calls and returns them with ``munmap``, so every such temporary pays its page faults again.
 Raising the threshold (and the trim threshold) keeps freed blocks in the heap for the next
-temporary, at the cost of a somewhat higher peak RSS.  For smaller logs it does not pay (the page
+temporary, at the cost of a somewhat higher peak RSS.  glibc also gives every further thread an arena of
+its own, whose heaps hold at most 64 MiB, so there a block of a long log's length is mapped afresh
+each time whatever the threshold: one arena for all threads (``M_ARENA_MAX`` = 1) lets the records.nc
+thread, the second half's parser and any thread pool reuse the heap's blocks too.  For smaller logs it does not pay (the page
 faults are few, and the freed blocks staying in the heap raise the peak RSS by more than they
 save), so ``labkit process`` applies it only to a log of more than :data:`LARGE_LOG_BYTES`
 (:func:`tune_for_log`); the library itself never changes its host process's allocator.  The
@@ -16,7 +19,7 @@ import os
 import sys
 
 #: glibc's mallopt parameters (malloc.h)
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD, _M_ARENA_MAX = -1, -3, -8
 #: blocks up to this size come from the heap and are reused (1 GiB: mallopt takes an int)
 HEAP_BLOCKS = 1 << 30
 
@@ -26,8 +29,16 @@ HEAP_BLOCKS = 1 << 30
 LARGE_LOG_BYTES = 150_000_000
 
 
+#: a run's memory, at most, as a multiple of its log's text size (the records, their derived variables and the
+#: temporaries of the reduction: ~2.3 at 9M records of a 14-column log)
+MEMORY_PER_LOG_BYTE = 3
+#: /proc/buddyinfo's blocks of at least this order (4 KiB pages) hold a transparent huge page (2 MiB on x86-64)
+HUGE_PAGE_ORDER = 9
+
+
 def tune_for_log(path) -> bool:
-    """:func:`tune_allocator` when the log at ``path`` is larger than :data:`LARGE_LOG_BYTES`."""
+    """:func:`tune_allocator` and :func:`skip_huge_pages` when the log at ``path`` is larger than
+    :data:`LARGE_LOG_BYTES`."""
     import stat
 
     try:
@@ -39,32 +50,59 @@ def tune_for_log(path) -> bool:
             gzipped = fh.read(2) == b"\x1f\x8b"
     except OSError:  # the reader will name the problem
         return False
-    if (3 * size if gzipped else size) <= LARGE_LOG_BYTES:
+    text_size = 3 * size if gzipped else size
+    if text_size <= LARGE_LOG_BYTES:
         return False
     tuned = tune_allocator()
-    return skip_huge_pages() or tuned
+    return skip_huge_pages(MEMORY_PER_LOG_BYTE * text_size) or tuned
 
 
-def skip_huge_pages() -> bool:
-    """Stop numpy asking for transparent huge pages (``madvise``) for its large arrays; True when done.
+def free_huge_page_bytes(buddyinfo: str) -> int:
+    """Free memory [bytes] in blocks that each hold a transparent huge page, from the text of
+    ``/proc/buddyinfo`` (free blocks per order and zone; order ``k`` is ``2**k`` pages of 4 KiB)."""
+    total = 0
+    for line in buddyinfo.splitlines():
+        fields = line.split()
+        if len(fields) < 5 or fields[0] != "Node":
+            continue
+        counts = [int(c) for c in fields[4:]]
+        total += sum(c << (order + 12) for order, c in enumerate(counts) if order >= HUGE_PAGE_ORDER)
+    return total
+
+
+def skip_huge_pages(need_bytes: int | None = None) -> bool:
+    """Stop numpy asking for transparent huge pages (``madvise``) for its large arrays when the kernel
+    has too few free ones; True when done.
 
     Where the kernel compacts memory on such a request (``defrag`` = ``madvise``, the Debian and
-    Ubuntu default) and finds no huge page, every fresh large array waits for the compaction
-    (benchmarks/RESULTS.md). Done through numpy's documented switch, the environment variable
-    ``NUMPY_MADVISE_HUGEPAGE=0``, which numpy reads once, when it is imported: so only before
-    numpy is imported (``labkit process`` calls this first) and inherited by child processes.
-    Not done when the user set ``NUMPY_MADVISE_HUGEPAGE``, or with ``LABKIT_TUNE_MALLOC=0``.
+    Ubuntu default) and finds no free huge page, every fresh large array waits for the compaction;
+    where free huge pages are plenty, they make fresh memory cheaper than 4 KiB pages
+    (benchmarks/RESULTS.md).  So numpy keeps its default when ``/proc/buddyinfo`` shows at least
+    ``need_bytes`` free in blocks of a huge page (:func:`free_huge_page_bytes`), and is switched off
+    otherwise, or when that cannot be read, or ``need_bytes`` is None.  Done through numpy's documented
+    switch, the environment variable ``NUMPY_MADVISE_HUGEPAGE=0``, which numpy reads once, when it is
+    imported: so only before numpy is imported (``labkit process`` calls this first) and inherited by
+    child processes.  Not done when the user set ``NUMPY_MADVISE_HUGEPAGE``, or with ``LABKIT_TUNE_MALLOC=0``.
     """
     if os.environ.get("LABKIT_TUNE_MALLOC", "1") == "0" or "NUMPY_MADVISE_HUGEPAGE" in os.environ:
         return False
     if "numpy" in sys.modules:  # numpy has read the variable already
         return False
+    if need_bytes is not None:
+        try:
+            with open("/proc/buddyinfo", encoding="ascii") as fh:
+                free = free_huge_page_bytes(fh.read())
+        except (OSError, ValueError):
+            free = 0
+        if free >= need_bytes:
+            return False
     os.environ["NUMPY_MADVISE_HUGEPAGE"] = "0"
     return True
 
 
 def tune_allocator() -> bool:
-    """Raise glibc's mmap and trim thresholds for this process; True when done.
+    """Raise glibc's mmap and trim thresholds for this process and give all its threads one arena
+    (unless the user set ``MALLOC_ARENA_MAX``); True when done.
 
     Does nothing (False) off Linux, without glibc's ``mallopt``, when ``LABKIT_TUNE_MALLOC=0``,
     or when the user set ``MALLOC_MMAP_THRESHOLD_`` or ``MALLOC_TRIM_THRESHOLD_`` themselves.
@@ -83,4 +121,6 @@ def tune_allocator() -> bool:
         return False
     del gnu_get_libc_version
     mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
-    return bool(mallopt(_M_MMAP_THRESHOLD, HEAP_BLOCKS)) and bool(mallopt(_M_TRIM_THRESHOLD, HEAP_BLOCKS))
+    one_arena = "MALLOC_ARENA_MAX" in os.environ or bool(mallopt(_M_ARENA_MAX, 1))
+    return (bool(mallopt(_M_MMAP_THRESHOLD, HEAP_BLOCKS)) and bool(mallopt(_M_TRIM_THRESHOLD, HEAP_BLOCKS))
+            and one_arena)

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from labkit.errors import IngestError
+from labkit.storage import file_digest
 from labkit.io.source import BLOCK
 from labkit.io.text import Clock, Parts, read_fast
 from labkit.io.writers import (
@@ -286,15 +287,20 @@ class BackgroundNetcdf:
     type makes :meth:`finish` write the whole file.  Always call :meth:`finish` or :meth:`abort`
     (which removes the temporary file).
 
-    :meth:`begin` and :meth:`add` are what :func:`labkit.reduction.reduce_run` calls on its
-    ``records_writer``.
+    :meth:`begin`, :meth:`add` and :meth:`complete` are what :func:`labkit.reduction.reduce_run`
+    calls on its ``records_writer``.  After :meth:`complete` the thread closes the file at once
+    (and, with ``digest``, takes its sha256 and size, :attr:`digest`), while the caller goes on;
+    :meth:`finish` then commits it when the Dataset and its attributes are still those given.
     """
 
-    def __init__(self, path, compress: bool = False):
-        self.path, self.compress = Path(path), compress
+    def __init__(self, path, compress: bool = False, digest: bool = False):
+        self.path, self.compress, self._digest = Path(path), compress, digest
         self._thread, self._error, self._stale = None, None, False
         self._locked, self._owns_lock = threading.Event(), False
         self._sent: dict = {}  # name -> (dims, values, attrs) handed to the thread, in order
+        self._completed: dict | None = None  # the attributes handed over by complete()
+        #: ``(sha256 hex, size)`` of the committed file when ``digest`` was asked for, else None
+        self.digest: tuple[str, int] | None = None
 
     def begin(self, ds):
         """Begin writing the variables ``ds`` has now (returns self)."""
@@ -337,29 +343,58 @@ class BackgroundNetcdf:
         self._locked.set()
         if not self._owns_lock:
             return
+        closed = False
         try:
-            import netCDF4
-
-            with netCDF4.Dataset(self._tmp, "x", format="NETCDF4") as nc:
-                for dim, size in self._sizes.items():
-                    nc.createDimension(dim, size)
-                while True:
-                    kind, item = self._queue.get()
-                    if kind == "abort":
-                        return
-                    if kind == "values":  # replaced since they were queued
-                        for name, values in item:
-                            nc.variables[name][:] = values
-                        continue
-                    if kind == "attributes":
-                        nc.setncatts({k: nc_attribute(val) for k, val in item.items()})
-                        return
-                    for name, dims, values, var_attrs in item:
-                        put_variable(nc, name, dims, values, var_attrs, self.compress)
+            closed = self._write()
         except BaseException as exc:  # handed to the caller by finish()
             self._error = exc
         finally:
             NETCDF_LOCK.release()
+        if closed and self._digest:
+            try:
+                self._tmp_digest = file_digest(self._tmp)
+            except OSError as exc:
+                self._error = exc
+
+    def _write(self) -> bool:
+        """The thread's netCDF work, from the queue; True when the file was closed complete."""
+        import netCDF4
+
+        with netCDF4.Dataset(self._tmp, "x", format="NETCDF4") as nc:
+            for dim, size in self._sizes.items():
+                nc.createDimension(dim, size)
+            while True:
+                kind, item = self._queue.get()
+                if kind == "abort":
+                    return False
+                if kind == "values":  # replaced since they were queued
+                    for name, values in item:
+                        nc.variables[name][:] = values
+                    continue
+                if kind == "attributes":
+                    nc.setncatts({k: nc_attribute(val) for k, val in item.items()})
+                    return True
+                for name, dims, values, var_attrs in item:
+                    put_variable(nc, name, dims, values, var_attrs, self.compress)
+
+    def complete(self, ds, attrs):
+        """Every variable is in ``ds``: queue those it has gained and the file's attributes ``attrs``;
+        the thread closes the file (and takes its digest) meanwhile (returns self)."""
+        if self._thread is None or self._completed is not None:
+            return self
+        replaced = self._replaced(ds) if self._in_order(ds) else None
+        if replaced is None:  # finish writes the whole file
+            self._stale = True
+            return self
+        if replaced:
+            self._queue.put(("values", replaced))
+            for name, values in replaced:
+                dims, _, var_attrs = self._sent[name]
+                self._sent[name] = (dims, values, var_attrs)
+        self.add(ds)
+        self._completed = dict(attrs)
+        self._queue.put(("attributes", self._completed))
+        return self
 
     def _replaced(self, ds):
         """``[(name, values)]`` of the queued variables that now hold other values, or None when one
@@ -377,17 +412,21 @@ class BackgroundNetcdf:
     def finish(self, ds):
         """Write what is left of ``ds`` (new or replaced variables, attributes) and commit the file."""
         if self._thread is None:
-            write_netcdf(ds, self.path, compress=self.compress)
+            self._write_whole(ds)
             return
         replaced = self._replaced(ds) if self._in_order(ds) else None
+        if self._completed is not None and not (replaced == [] and list(ds.variables) == list(self._sent)
+                                                and _same_attrs(dict(ds.attrs), self._completed)):
+            replaced = None  # changed after complete(): the file closed meanwhile is not this one
         if replaced is None:  # renamed, reordered or changed: write it whole, as write_netcdf would
             self.abort()
-            write_netcdf(ds, self.path, compress=self.compress)
+            self._write_whole(ds)
             return
-        if replaced:
-            self._queue.put(("values", replaced))
-        self.add(ds)
-        self._queue.put(("attributes", dict(ds.attrs)))
+        if self._completed is None:
+            if replaced:
+                self._queue.put(("values", replaced))
+            self.add(ds)
+            self._queue.put(("attributes", dict(ds.attrs)))
         self._thread.join()
         self._thread = None
         try:
@@ -397,6 +436,12 @@ class BackgroundNetcdf:
         except BaseException:
             Path(self._tmp).unlink(missing_ok=True)
             raise
+        self.digest = getattr(self, "_tmp_digest", None)
+
+    def _write_whole(self, ds):
+        write_netcdf(ds, self.path, compress=self.compress)
+        if self._digest:
+            self.digest = file_digest(self.path)
 
     def abort(self):
         """Stop and remove the temporary file (the caller failed before :meth:`finish`)."""

@@ -1,6 +1,7 @@
 """The whole reduction of one run: records -> stages -> QC, and its result type."""
 from __future__ import annotations
 
+from concurrent.futures import wait
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol
 
@@ -12,6 +13,7 @@ from labkit.io.dataset import record_variable
 import labkit.reduction.uncertainty_columns  # noqa: F401 - registers the uncertainty stage columns
 from labkit.reduction.physics import FLAGS
 from labkit.reduction.qc import finding, measure_ramps, run_checks
+from labkit.reduction.qc.base import record_checks, stage_checks
 from labkit.reduction.stages import Segment, detect_stages
 from labkit.reduction.steps import keep_lab_results, reduce_records
 from labkit.reduction.summary import summarise_stages
@@ -57,19 +59,24 @@ class RecordsWriter(Protocol):
     """Where :func:`reduce_run` hands its records as they become final, e.g. records.nc written
     meanwhile (:class:`labkit.io.BackgroundNetcdf`).
 
-    :meth:`begin` is called once, then :meth:`add` once; each gets the records as they are then.
-    The Dataset handed to :meth:`add` has the variables of the first call first, in the same order,
-    and the derived ones after them; a writer that keeps what :meth:`begin` gave it must compare
-    values (a step may replace a variable), as :class:`labkit.io.BackgroundNetcdf` does.
-    Committing the file (with ``qc_flags`` and the attributes, which come last) or throwing it
-    away is up to the caller, after :func:`reduce_run` returns or raises.
+    :meth:`begin` is called once, then :meth:`add` once, then, where the writer has it,
+    :meth:`complete` once; each gets the records as they are then.  Each Dataset has the variables
+    of the call before first, in the same order, and the new ones after them; a writer that keeps
+    what an earlier call gave it must compare values (a step may replace a variable), as
+    :class:`labkit.io.BackgroundNetcdf` does.  :meth:`complete` may be called from another thread
+    than the others (while the holds are summarised).  Committing the file (with the attributes)
+    or throwing it away is up to the caller, after :func:`reduce_run` returns or raises.
     """
 
     def begin(self, ds: xarray.Dataset) -> None:
         """The channels are final: sorted by time, the lab's own results renamed."""
 
     def add(self, ds: xarray.Dataset) -> None:
-        """The derived per-record variables are final too (all but ``qc_flags``)."""
+        """The derived per-record variables are final too (all but ``stage`` and ``qc_flags``)."""
+
+    def complete(self, ds: xarray.Dataset, metadata: dict) -> None:
+        """Every per-record variable is final (``stage`` and ``qc_flags`` too); ``metadata`` is the
+        result's (:attr:`ReductionResult.metadata`).  Optional: a writer without it is not called."""
 
 
 def quality_checks(ds, segments, stages, config):
@@ -165,6 +172,37 @@ def _detect_stages(ds, config, ctx):
     return segments
 
 
+def _final_records(ds, segments, config, stage, meta, records_writer):
+    """The record checks; then every per-record variable is final, and records.nc can be finished
+    (``records_writer.complete``) while the holds are summarised.  Returns ``(RecordChecks, qc_flags)``."""
+    done = record_checks(ds, segments, config)
+    flags = record_variable(done.flags, {"long_name": "QC flags per record",
+                                         "flag_masks": np.array(list(FLAGS.values()), dtype=np.int32),
+                                         "flag_meanings": " ".join(FLAGS)})
+    complete = getattr(records_writer, "complete", None)
+    if complete is not None:
+        final = ds.copy(deep=False)  # ds itself may be read meanwhile by the summaries
+        final["stage"], final["qc_flags"] = stage, flags
+        complete(final, meta)
+    return done, flags
+
+
+def _stage_table_and_flags(ds, segments, config, ctx, stage, meta, records_writer, executor):
+    """The stage table and the record checks: one after the other, or the checks in ``executor``
+    while this thread summarises the holds.  Returns ``(stages, findings, RecordChecks, qc_flags)``."""
+    if executor is None:
+        done, flags = _final_records(ds, segments, config, stage, meta, records_writer)
+        return (*summarise_stages(ds, segments, config, ctx), done, flags)
+    pending = executor.submit(_final_records, ds, segments, config, stage, meta, records_writer)
+    try:
+        stages, findings = summarise_stages(ds, segments, config, ctx, executor=executor)
+    except BaseException:
+        pending.cancel()
+        wait([pending])
+        raise
+    return (stages, findings, *pending.result())
+
+
 def reduce_run(ds, metadata, config, *, viscosity_method=None, salinity=None, outputs=("records", "stages", "qc"),
                records_writer: RecordsWriter | None = None, executor: Executor | None = None):
     """The whole chain: records -> stages -> QC, computing only what ``outputs`` need.
@@ -218,15 +256,16 @@ def reduce_run(ds, metadata, config, *, viscosity_method=None, salinity=None, ou
     seg_table = _segment_table(ds, segments)
     if only_boundaries:
         return ReductionResult(ds, None, {"segments": seg_table}, {**metadata, "steps": ctx["steps"]}, segments)
-    stages, findings = summarise_stages(ds, segments, config, ctx, executor=executor)
-    checks, qc_findings, flags = quality_checks(ds, segments, stages, config)
+    meta = {**metadata, "steps": ctx["steps"], "viscosity_method": ctx.get("viscosity_method_used")}
+    stage = record_variable(record_stages(ds.sizes["time"], segments),
+                            {"long_name": "stage (hold) of the record, as stages.csv numbers them; 0 off a hold"})
+
+    stages, findings, done, flags = _stage_table_and_flags(ds, segments, config, ctx, stage, meta, records_writer,
+                                                           executor)
+    checks, qc_findings, _ = stage_checks(done, stages)
     findings = _stage_findings(ds, segments, config) + findings + qc_findings
     findings += [finding("note", "info", None, note) for note in ctx["notes"]]
-    ds["stage"] = record_variable(record_stages(ds.sizes["time"], segments),
-                                  {"long_name": "stage (hold) of the record, as stages.csv numbers them; 0 off a hold"})
-    ds["qc_flags"] = record_variable(flags, {"long_name": "QC flags per record",
-                                      "flag_masks": np.array(list(FLAGS.values()), dtype=np.int32),
-                                      "flag_meanings": " ".join(FLAGS)})
+    ds["stage"], ds["qc_flags"] = stage, flags
     qc = {
         "standard": QC_STANDARD,
         "checks": checks,
@@ -238,5 +277,4 @@ def reduce_run(ds, metadata, config, *, viscosity_method=None, salinity=None, ou
         "counts": {sev: sum(1 for f in findings if f["severity"] == sev) for sev in ("error", "warning", "info")},
     }
     qc.update(ctx.get("qc_sections", {}))  # sections added by stage-column providers (uncertainty budgets, ...)
-    meta = {**metadata, "steps": ctx["steps"], "viscosity_method": ctx.get("viscosity_method_used")}
     return ReductionResult(ds if "records" in outputs or "qc" in outputs else None, stages, qc, meta, segments)

@@ -178,11 +178,10 @@ def check_out_dir(path) -> Path:
     return out
 
 
-def write_outputs(result, meta, config, out, compress, records_writer=None):
-    """records.nc, stages.csv, qc.json, run.json into ``out`` (each written atomically; records.nc
-    finished by ``records_writer`` when it was begun in the background)."""
-    records = result.records
-    records.attrs.update(
+def records_attributes(meta, config, viscosity_method) -> dict:
+    """The global attributes labkit gives records.nc (added to the records' own): what it is, the
+    log (``meta``, the ingest metadata), the run configuration and the viscosity method used."""
+    return dict(
         title="labkit reduced conductivity records",
         Conventions="CF-1.8",
         labkit_version=LABKIT_VERSION,
@@ -190,9 +189,24 @@ def write_outputs(result, meta, config, out, compress, records_writer=None):
         source_sha256=meta["sha256"],
         config_hash=config.hash(),
         config=json.dumps(config.to_dict(), default=str),
-        viscosity_method=result.metadata.get("viscosity_method") or "",
+        viscosity_method=viscosity_method or "",
         ingest_metadata=json.dumps(strict_json(meta), default=_json_default),
     )
+
+
+def remember_digest(path, digest) -> None:
+    """Note ``(sha256, size)`` of the file just written at ``path``, so that the manifest
+    (:func:`record_files`) need not read it again; kept only while its size, mtime and inode stay."""
+    key, size = _file_key(Path(path), "sha256")
+    if size == digest[1]:
+        _remember(key, digest[0])
+
+
+def write_outputs(result, meta, config, out, compress, records_writer=None):
+    """records.nc, stages.csv, qc.json, run.json into ``out`` (each written atomically; records.nc
+    finished by ``records_writer`` when it was begun in the background)."""
+    records = result.records
+    records.attrs.update(records_attributes(meta, config, result.metadata.get("viscosity_method")))
     if records_writer is not None:
         records_writer.finish(records)
     else:

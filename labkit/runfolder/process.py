@@ -14,6 +14,8 @@ from labkit.runfolder.outputs import (
     check_out_dir,
     default_out_dir,
     record_files,
+    records_attributes,
+    remember_digest,
     retire_derived,
     run_inputs,
     write_outputs,
@@ -33,13 +35,18 @@ SUMMARY_THREADS = 4
 
 
 def summary_executor(n_records: int):
-    """A thread pool for :func:`labkit.reduction.reduce_run`'s hold summaries when a log of
-    ``n_records`` records is large enough (:data:`THREADED_SUMMARY_MIN_RECORDS`) and the machine
-    has more than one core, else None (one hold after another).  Shut it down after use."""
+    """A thread pool for :func:`labkit.reduction.reduce_run`'s hold summaries and record checks when
+    a log of ``n_records`` records is large enough (:data:`THREADED_SUMMARY_MIN_RECORDS`) and the
+    machine has two cores to spare for it beside the one that writes and hashes records.nc, else
+    None (all of it in the calling thread).  Shut it down after use.
+
+    On two cores the pool does not pay: the records.nc thread has the second core, and glibc gives
+    every other thread its own arena, whose blocks of a log's length are mapped afresh each time
+    (their page faults cost more CPU than the threads save; benchmarks/RESULTS.md)."""
     import os
     from concurrent.futures import ThreadPoolExecutor
 
-    workers = min(SUMMARY_THREADS, os.cpu_count() or 1)
+    workers = min(SUMMARY_THREADS, (os.cpu_count() or 1) - 1)
     if n_records < THREADED_SUMMARY_MIN_RECORDS or workers < 2:
         return None
     return ThreadPoolExecutor(workers, thread_name_prefix="labkit-stages")
@@ -162,7 +169,7 @@ def _reduce(ds, meta, config, out, compress, log_path, progress):
 
     write = out is not None
     progress("reducing")
-    records_writer = _RecordsWriter(out, compress) if write else None
+    records_writer = _RecordsWriter(out, compress, meta, config) if write else None
     executor = summary_executor(ds.sizes["time"])
     try:
         result = reduce_run(ds, meta, config, records_writer=records_writer, executor=executor)
@@ -205,10 +212,16 @@ def _reduce(ds, meta, config, out, compress, log_path, progress):
 class _RecordsWriter:
     """records.nc written in the background while the run is reduced (a
     :class:`labkit.reduction.result.RecordsWriter` over :class:`labkit.io.BackgroundNetcdf`); a
-    failure to begin (the folder went away) is a :class:`StorageError` naming the folder."""
+    failure to begin (the folder went away) is a :class:`StorageError` naming the folder.
 
-    def __init__(self, out, compress):
-        self.out, self.writer = out, BackgroundNetcdf(out / "records.nc", compress)
+    Once every per-record variable is final (:meth:`complete`), the file gets its attributes
+    (:func:`labkit.runfolder.outputs.records_attributes` of the log's ``meta`` and ``config``) and
+    is closed and hashed in the writer's thread while the holds are summarised; the manifest takes
+    that sha256 (:func:`labkit.runfolder.outputs.remember_digest`)."""
+
+    def __init__(self, out, compress, meta, config):
+        self.out, self.meta, self.config = out, meta, config
+        self.writer = BackgroundNetcdf(out / "records.nc", compress, digest=True)
 
     def begin(self, ds):
         """The channels are final: start the write."""
@@ -221,8 +234,15 @@ class _RecordsWriter:
         """The derived variables are final: queue those added since :meth:`begin`."""
         self.writer.add(ds)
 
+    def complete(self, ds, metadata):
+        """Every per-record variable is final: the attributes too, so the file can be closed."""
+        attrs = {**ds.attrs, **records_attributes(self.meta, self.config, metadata.get("viscosity_method"))}
+        self.writer.complete(ds, attrs)
+
     def finish(self, ds):
         self.writer.finish(ds)
+        if self.writer.digest is not None:
+            remember_digest(self.writer.path, self.writer.digest)
 
     def abort(self):
         self.writer.abort()

@@ -287,28 +287,39 @@ def test_labkit_process_tunes_the_allocator_only_for_a_large_log(tmp_path, sampl
     assert out == "[False, False, True, False]"  # small text, small gzip, 200 MB, a folder
 
 
-def test_a_large_log_stops_numpy_asking_for_huge_pages_unless_the_user_chose(tmp_path):
+def test_a_large_log_stops_numpy_asking_for_huge_pages_only_where_too_few_are_free():
     import os
 
-    big = tmp_path / "big.tsv"
-    with open(big, "wb") as fh:  # sparse: 200 MB of size, no disk
-        fh.truncate(200_000_000)
     # numpy's own getter reads what numpy does (a test may look inside numpy; labkit sets numpy's documented
     # variable NUMPY_MADVISE_HUGEPAGE before numpy is imported)
     get = "from numpy._core.multiarray import _get_madvise_hugepage as get; print(get())"
-    code = f"import sys; from labkit.cli._allocator import tune_for_log; tune_for_log(sys.argv[1]); {get}"
     clean = {k: v for k, v in os.environ.items() if not k.startswith(("MALLOC_", "LABKIT_TUNE", "NUMPY_MADVISE"))}
 
-    def run(script, **env):
-        return subprocess.run([sys.executable, "-c", script, str(big)], env={**clean, **env}, capture_output=True,
+    def run(need, first="", **env):
+        code = f"{first}from labkit.cli._allocator import skip_huge_pages; skip_huge_pages({need}); {get}"
+        return subprocess.run([sys.executable, "-c", code], env={**clean, **env}, capture_output=True,
                               text=True, check=True).stdout.strip()
 
-    if run(get) == "False":
+    if subprocess.run([sys.executable, "-c", get], env=clean, capture_output=True, text=True,
+                      check=True).stdout.strip() == "False":
         pytest.skip("numpy does not ask for huge pages on this kernel")
-    assert run(code) == "False"
-    assert run(code, NUMPY_MADVISE_HUGEPAGE="1") == "True"  # the user's choice stands
-    assert run(code, LABKIT_TUNE_MALLOC="0") == "True"
-    assert run(f"import numpy; {code}") == "True"  # numpy imported first: its switch is read already
+    assert run(10**18) == "False"  # more than any machine has free in huge pages: switched off
+    assert run(None) == "False"  # no estimate of the need: switched off
+    assert run(10**18, NUMPY_MADVISE_HUGEPAGE="1") == "True"  # the user's choice stands
+    assert run(10**18, LABKIT_TUNE_MALLOC="0") == "True"
+    assert run(10**18, first="import numpy; ") == "True"  # numpy imported first: its switch is read already
+    if os.path.exists("/proc/buddyinfo"):
+        assert run(0) == "True"  # enough free: numpy's default stays
+
+
+def test_free_huge_page_memory_is_read_from_buddyinfo():
+    from labkit.cli._allocator import free_huge_page_bytes
+
+    text = ("Node 0, zone      DMA      0      0      0      0      0      0      0      0      1      1      3\n"
+            "Node 0, zone   Normal   4358   3536    945   2228   4733   5387   1992   1002    271    218   1331\n")
+    # orders 9 and 10 (2 and 4 MiB blocks): (1 + 218) x 2 MiB + (3 + 1331) x 4 MiB
+    assert free_huge_page_bytes(text) == (1 + 218) * (2 << 20) + (3 + 1331) * (4 << 20)
+    assert free_huge_page_bytes("") == 0
 
 
 @pytest.mark.slow

@@ -6,6 +6,7 @@ and one regex match per string), or checks values written by the test itself.
 """
 import gzip
 import hashlib
+from pathlib import Path
 import threading
 
 import numpy as np
@@ -321,6 +322,75 @@ def test_background_records_write_equals_write_netcdf(sample_dir, tmp_path):
         assert a.identical(b) and list(a.variables) == list(b.variables)
         assert a.attrs["note"] == "after"
     assert sorted(p.name for p in (tmp_path / "bg").iterdir()) == ["records.nc"]  # no temporary file left
+
+
+def test_records_completed_early_are_closed_and_hashed_in_the_thread(sample_dir, tmp_path):
+    """complete() hands over the last variables and the attributes: the thread closes the file and takes
+    its sha256 while the caller goes on; finish() commits that file, equal to write_netcdf's."""
+    import xarray as xr
+
+    from labkit.io.dataset import record_variable
+    from labkit.io._fast import BackgroundNetcdf
+
+    ds = _records(sample_dir)
+    writer = BackgroundNetcdf(tmp_path / "bg" / "records.nc", digest=True).begin(ds)
+    ds["qc_flags"] = record_variable(np.arange(ds.sizes["time"], dtype=np.int32), {"long_name": "flags"})
+    attrs = {**ds.attrs, "note": "final"}
+    writer.complete(ds, attrs)
+    writer._thread.join(timeout=60)  # closed and hashed without finish()
+    assert not writer._thread.is_alive() and writer.digest is None  # committed only by finish()
+    ds.attrs = dict(attrs)
+    writer.finish(ds)
+    path = tmp_path / "bg" / "records.nc"
+    assert writer.digest == (hashlib.sha256(path.read_bytes()).hexdigest(), path.stat().st_size)
+    write_netcdf(ds, tmp_path / "fg" / "records.nc")
+    with xr.open_dataset(path) as a, xr.open_dataset(tmp_path / "fg" / "records.nc") as b:
+        assert a.identical(b) and list(a.variables) == list(b.variables)
+
+
+@pytest.mark.parametrize("change", ["values", "attribute", "variable"])
+def test_records_changed_after_complete_are_written_whole(sample_dir, tmp_path, change):
+    """A variable replaced, an attribute changed or a variable added after complete(): the file closed
+    meanwhile is not the Dataset's any more, so finish() writes it whole (with its digest)."""
+    import xarray as xr
+
+    from labkit.io.dataset import record_variable
+    from labkit.io._fast import BackgroundNetcdf
+
+    ds = _records(sample_dir)
+    writer = BackgroundNetcdf(tmp_path / "records.nc", digest=True).begin(ds)
+    writer.complete(ds, dict(ds.attrs))
+    if change == "values":
+        ds["closure_pressure"] = record_variable(ds["closure_pressure"].values * 2, ds["closure_pressure"].attrs)
+    elif change == "attribute":
+        ds.attrs["note"] = "changed"
+    else:
+        ds["extra"] = record_variable(np.zeros(ds.sizes["time"]), {})
+    writer.finish(ds)
+    path = tmp_path / "records.nc"
+    with xr.open_dataset(path) as a:
+        assert a.identical(ds)
+    assert writer.digest == (hashlib.sha256(path.read_bytes()).hexdigest(), path.stat().st_size)
+    assert [p.name for p in tmp_path.iterdir()] == ["records.nc"]  # the early file is gone
+
+
+def test_process_file_takes_records_nc_digest_from_its_writer(sample_dir, tmp_path, monkeypatch):
+    """The manifest's sha256 of records.nc is the writer thread's (taken once, right after the file
+    closed), and it is the file's."""
+    import json
+
+    import labkit.runfolder.outputs as outputs
+    from labkit.runfolder.process import process_file
+
+    hashed = []
+    real = outputs.file_sha256
+    monkeypatch.setattr(outputs, "file_sha256", lambda path: hashed.append(Path(path).name) or real(path))
+    _, out = process_file(sample_dir / "table7_lab_export.txt", config=sample_dir / "table7_run.toml",
+                          out_dir=tmp_path / "o")
+    entry = json.loads((out / "manifest.json").read_text())["files"]["records.nc"]
+    data = (out / "records.nc").read_bytes()
+    assert entry == {"sha256": hashlib.sha256(data).hexdigest(), "size": len(data), "written_by": "process"}
+    assert "records.nc" not in hashed and "stages.csv" in hashed
 
 
 def test_background_records_write_falls_back_when_the_caller_holds_the_lock(sample_dir, tmp_path):

@@ -161,6 +161,47 @@ def test_registry_rejects_unknown_flag_and_status():
         CheckResult("info", "x")
 
 
+def test_a_check_reads_the_stage_table_only_when_registered_for_it(write):
+    """A check registered with stage_table=True runs after the holds are summarised and sees them; one
+    registered without it that reads ctx.stages is refused by name; one of the stage table cannot flag
+    records (the flags are final before the stage table is)."""
+    seen = []
+
+    @register_check("test_stage_reader", stage_table=True)
+    def _reader(ctx):
+        seen.append(len(ctx.stages))
+        return CheckResult("pass", f"{len(ctx.stages)} stages >= 1", value=float(len(ctx.stages)))
+
+    try:
+        res = run(small_log(write))
+        assert seen == [len(res.stages)] and by_name(res)["test_stage_reader"]["status"] == "pass"
+        assert [c["check"] for c in res.qc["checks"]] == list(CHECKS)  # registry order kept
+    finally:
+        CHECKS.pop("test_stage_reader")
+    register_check("test_early_reader")(lambda ctx: CheckResult("pass", str(len(ctx.stages))))
+    try:
+        with pytest.raises(RuntimeError, match="stage_table=True"):
+            run(small_log(write))
+    finally:
+        CHECKS.pop("test_early_reader")
+    with pytest.raises(ValueError, match="cannot set a per-record flag"):
+        register_check("x", stage_table=True, flag="missing_input")
+
+
+def test_record_and_stage_checks_give_what_run_checks_gives(sample_dir):
+    from labkit.reduction.qc.base import record_checks, run_checks, stage_checks
+
+    res, _ = process_file(sample_dir / "multirate_holds.tsv", config=sample_dir / "multirate_holds.toml", write=False)
+    ds, segs, cfg = res.records, res.segments, load_config(sample_dir / "multirate_holds.toml")
+    whole = run_checks(ds, segs, res.stages, cfg)
+    done = record_checks(ds, segs, cfg)
+    split = stage_checks(done, res.stages)
+    assert json.dumps(whole[:2], default=str) == json.dumps(split[:2], default=str)
+    assert np.array_equal(whole[2], split[2]) and np.array_equal(done.flags, res.records["qc_flags"].values)
+    assert {c.name for c in CHECKS.values() if c.stage_table} == {"hold_duration", "multirate", "non_darcy",
+                                                                   "hold_stabilisation"}
+
+
 def test_stage_column_provider_adds_a_column(write):
     def provider(hold):
         return {"probe_records": int(np.isfinite(hold.values("permeability")).sum())}

@@ -315,7 +315,8 @@ def test_holds_summarised_in_threads_give_the_serial_tables(sample_dir, log, con
     with CountingPool(4) as pool:
         threaded = reduction.reduce_run(*read_log(sample_dir / log), cfg, executor=pool)
     serial = reduction.reduce_run(*read_log(sample_dir / log), cfg)
-    assert CountingPool.submitted == len(serial.stages) - 1 > 1  # every hold after the first went to the pool
+    # the record checks and every hold after the first went to the pool
+    assert CountingPool.submitted == len(serial.stages) > 2
     assert threaded.stages.equals(serial.stages)
     assert json.dumps(threaded.qc, default=str, sort_keys=False) == json.dumps(serial.qc, default=str, sort_keys=False)
     assert [s["stage"] for s in threaded.qc["forchheimer"]] == list(range(1, len(threaded.stages) + 1))
@@ -323,7 +324,8 @@ def test_holds_summarised_in_threads_give_the_serial_tables(sample_dir, log, con
 
 def test_process_file_summarises_the_holds_of_a_large_log_in_a_thread_pool(sample_dir, monkeypatch):
     """``process_file`` hands reduce_run a thread pool for logs of at least
-    THREADED_SUMMARY_MIN_RECORDS records (and a machine of more than one core), else none."""
+    THREADED_SUMMARY_MIN_RECORDS records on a machine of three or more cores, else none (on two
+    cores the second is the records.nc writer's)."""
     from concurrent.futures import ThreadPoolExecutor
 
     import labkit.runfolder.process as process
@@ -335,10 +337,10 @@ def test_process_file_summarises_the_holds_of_a_large_log_in_a_thread_pool(sampl
         return real(*args, executor=executor, **kwargs)
 
     monkeypatch.setattr(reduction, "reduce_run", spy)
-    monkeypatch.setattr("os.cpu_count", lambda: 2)
     log, config = sample_dir / "multirate_holds.tsv", sample_dir / "multirate_holds.toml"
-    for threshold in (10**12, 0):
+    for cores, threshold in ((4, 10**12), (4, 0), (2, 0)):
+        monkeypatch.setattr("os.cpu_count", lambda: cores)
         monkeypatch.setattr(process, "THREADED_SUMMARY_MIN_RECORDS", threshold)
         process_file(log, config=config, write=False)
-    assert handed[0] is None and isinstance(handed[1], ThreadPoolExecutor)
+    assert handed[0] is None and isinstance(handed[1], ThreadPoolExecutor) and handed[2] is None
     assert handed[1]._shutdown  # shut down once the run is reduced

@@ -10,6 +10,11 @@ It returns a :class:`CheckResult`: status ``pass``/``fail``/``skipped``, a detai
 the measured value next to the criterion ("max |w1 - w2| = 0.040 mm <= 0.1 mm"), its findings
 and optionally the mask of the records it flags. :func:`run_checks` runs the registry in order;
 a check whose variables are missing is ``skipped`` with the reason, and never called.
+
+A check that reads the stage table (``ctx.stages``) is registered with ``stage_table=True`` and
+sets no flag: the per-record flags are then final before the holds are summarised
+(:func:`record_checks`, then :func:`stage_checks`), so records.nc can be finished while the stage
+table is computed.  qc.json lists the checks in registry order either way.
 Thresholds come from the run configuration (section ``[qc]`` unless stated).
 """
 from __future__ import annotations
@@ -21,8 +26,8 @@ import numpy as np
 
 from labkit.reduction.physics import FLAGS
 
-__all__ = ["CheckResult", "Check", "QCContext", "CHECKS", "register_check", "run_checks", "finding",
-           "first_line", "STATUSES"]
+__all__ = ["CheckResult", "Check", "QCContext", "CHECKS", "register_check", "run_checks", "record_checks",
+           "stage_checks", "RecordChecks", "finding", "first_line", "STATUSES"]
 
 STATUSES = ("pass", "fail", "skipped")
 
@@ -70,6 +75,17 @@ class Check:
     needs: tuple = ()
     flag: str | None = None
     skip_reason: str | None = None
+    stage_table: bool = False
+
+
+class _StageTableNotYet:
+    """``QCContext.stages`` while the record checks run: any use names the check's registration."""
+
+    def _refuse(self, *args, **kwargs):
+        raise RuntimeError("a QC check read the stage table before the holds were summarised: register it "
+                           "with register_check(..., stage_table=True)")
+
+    __getattr__ = __getitem__ = __len__ = __bool__ = __contains__ = __iter__ = _refuse
 
 
 @dataclass
@@ -106,18 +122,22 @@ class QCContext:
 CHECKS: dict[str, Check] = {}
 
 
-def register_check(name, *, needs=(), flag=None, skip_reason=None):
+def register_check(name, *, needs=(), flag=None, skip_reason=None, stage_table=False):
     """Register ``func(ctx) -> CheckResult`` as the check ``name`` (a decorator).
 
     ``needs``: per-record variables that must be in the records (else the check is skipped with
     ``skip_reason`` or "no <variables> in the records"); ``flag``: the key of :data:`FLAGS` set
-    on the records of the result's ``mask``.
+    on the records of the result's ``mask``; ``stage_table``: the check reads ``ctx.stages``
+    (it runs after the holds are summarised, and may set no flag).
     """
     if flag is not None and flag not in FLAGS:
         raise ValueError(f"unknown QC flag {flag!r}; known: {', '.join(FLAGS)}")
+    if stage_table and flag is not None:
+        raise ValueError(f"QC check {name!r} reads the stage table, so it cannot set a per-record flag "
+                         "(the flags are final before the stage table is)")
 
     def decorate(func):
-        CHECKS[name] = Check(name, func, tuple(needs), flag, skip_reason)
+        CHECKS[name] = Check(name, func, tuple(needs), flag, skip_reason, bool(stage_table))
         return func
 
     return decorate
@@ -130,8 +150,32 @@ def _entry(name, result: CheckResult) -> dict:
     return entry
 
 
-def run_checks(ds, segments, stages, config, checks=None):
-    """Run the registered checks; returns ``(checks, findings, flags)`` as in qc.json.
+@dataclass
+class RecordChecks:
+    """The record checks done (:func:`record_checks`): ``flags`` are final; the stage-table checks
+    are still to run (:func:`stage_checks`)."""
+
+    ds: object
+    segments: list
+    config: object
+    flags: np.ndarray
+    checks: dict
+    done: dict  # check name -> (entry, findings)
+
+
+def _run_one(check, ctx):
+    missing = [v for v in check.needs if v not in ctx.ds]
+    if missing:
+        reason = check.skip_reason or f"no {', '.join(missing)} in the records"
+        return _entry(check.name, CheckResult("skipped", reason)), []
+    result = check.func(ctx)
+    if result.mask is not None and check.flag is not None:
+        ctx.flags[np.asarray(result.mask, dtype=bool)] |= FLAGS[check.flag]
+    return _entry(check.name, result), list(result.findings)
+
+
+def record_checks(ds, segments, config, checks=None) -> RecordChecks:
+    """Run the checks that need no stage table; the per-record flags are final after it.
 
     Records outside every hold get the ``not_in_hold`` flag; each check's mask sets its flag.
     """
@@ -142,17 +186,28 @@ def run_checks(ds, segments, stages, config, checks=None):
         if s.kind == "hold":
             in_hold[s.start:s.stop] = True
     flags[~in_hold] |= FLAGS["not_in_hold"]
-    ctx = QCContext(ds, segments, stages, config, flags)
+    checks = dict(checks or CHECKS)
+    ctx = QCContext(ds, segments, _StageTableNotYet(), config, flags)
+    done = {name: _run_one(check, ctx) for name, check in checks.items() if not check.stage_table}
+    return RecordChecks(ds, segments, config, flags, checks, done)
+
+
+def stage_checks(records: RecordChecks, stages):
+    """The checks that read the stage table, after :func:`record_checks`; returns
+    ``(checks, findings, flags)`` as in qc.json, every check in registry order."""
+    ctx = QCContext(records.ds, records.segments, stages, records.config, records.flags)
     entries, findings = [], []
-    for check in (checks or CHECKS).values():
-        missing = [v for v in check.needs if v not in ds]
-        if missing:
-            reason = check.skip_reason or f"no {', '.join(missing)} in the records"
-            entries.append(_entry(check.name, CheckResult("skipped", reason)))
-            continue
-        result = check.func(ctx)
-        if result.mask is not None and check.flag is not None:
-            flags[np.asarray(result.mask, dtype=bool)] |= FLAGS[check.flag]
-        entries.append(_entry(check.name, result))
-        findings.extend(result.findings)
-    return entries, findings, flags
+    for name, check in records.checks.items():
+        entry, found = records.done[name] if name in records.done else _run_one(check, ctx)
+        entries.append(entry)
+        findings.extend(found)
+    return entries, findings, records.flags
+
+
+def run_checks(ds, segments, stages, config, checks=None):
+    """Run the registered checks; returns ``(checks, findings, flags)`` as in qc.json
+    (:func:`record_checks`, then :func:`stage_checks`).
+
+    Records outside every hold get the ``not_in_hold`` flag; each check's mask sets its flag.
+    """
+    return stage_checks(record_checks(ds, segments, config, checks), stages)

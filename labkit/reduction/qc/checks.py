@@ -70,7 +70,7 @@ def _ramp_rate(ctx: QCContext) -> CheckResult:
                        findings, value=worst)
 
 
-@register_check("hold_duration")
+@register_check("hold_duration", stage_table=True)
 def _hold_duration(ctx: QCContext) -> CheckResult:
     nominal, tol = ctx.qc("hold_duration"), ctx.qc("hold_duration_tolerance")
     stages = ctx.stages
@@ -306,7 +306,7 @@ def _time_gaps(ctx: QCContext) -> CheckResult:
                        f"{_le(longest, factor * med)} {factor:g}x", findings, value=longest)
 
 
-@register_check("multirate")
+@register_check("multirate", stage_table=True)
 def _multirate(ctx: QCContext) -> CheckResult:
     stages = ctx.stages
     r2_min, icpt_max = ctx.qc("multirate_min_r2"), ctx.qc("multirate_max_intercept_percent")

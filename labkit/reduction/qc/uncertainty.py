@@ -16,7 +16,7 @@ def _result(entry, findings, value=None) -> CheckResult:
     return CheckResult(entry["status"], entry["detail"], findings, value=value)
 
 
-@register_check("non_darcy", needs=("flow_rate", "differential_pressure", "permeability"))
+@register_check("non_darcy", needs=("flow_rate", "differential_pressure", "permeability"), stage_table=True)
 def _non_darcy(ctx: QCContext) -> CheckResult:
     from labkit.reduction.uncertainty_columns import non_darcy_check, thresholds
 
@@ -44,7 +44,7 @@ def _non_darcy(ctx: QCContext) -> CheckResult:
     return _result(entry, findings, max(done) if done else None)
 
 
-@register_check("hold_stabilisation", needs=("conductivity",))
+@register_check("hold_stabilisation", needs=("conductivity",), stage_table=True)
 def _hold_stabilisation(ctx: QCContext) -> CheckResult:
     """From the stage columns the uncertainty provider wrote (the trend over the last window of each hold)."""
     from labkit.reduction.uncertainty_columns import stabilisation_check, thresholds
