@@ -339,7 +339,7 @@ def test_process_file_summarises_the_holds_of_a_large_log_in_a_thread_pool(sampl
     monkeypatch.setattr(reduction, "reduce_run", spy)
     log, config = sample_dir / "multirate_holds.tsv", sample_dir / "multirate_holds.toml"
     for cores, threshold in ((4, 10**12), (4, 0), (2, 0)):
-        monkeypatch.setattr("os.cpu_count", lambda: cores)
+        monkeypatch.setattr("os.cpu_count", lambda n=cores: n)
         monkeypatch.setattr(process, "THREADED_SUMMARY_MIN_RECORDS", threshold)
         process_file(log, config=config, write=False)
     assert handed[0] is None and isinstance(handed[1], ThreadPoolExecutor) and handed[2] is None
