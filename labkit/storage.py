@@ -15,10 +15,11 @@ import hashlib
 import os
 import re
 import stat
+import threading
 from pathlib import Path
 
 __all__ = ["data_dir", "safe_filename", "store_raw", "raw_path", "StorageError", "refuse_overwrite", "FolderLock",
-           "folder_is_locked", "remove_dead_temporaries", "sha256_of", "file_digest"]
+           "folder_is_locked", "remove_dead_temporaries", "sha256_of", "file_digest", "digest_in_background", "early_digest"]
 
 DEFAULT_DATA_DIR = "labkit-data"
 
@@ -83,12 +84,91 @@ def sha256_of(path) -> str:
     return file_digest(path)[0]
 
 
+#: bytes read and hashed at a time by :func:`file_digest`: each read and each hash of a block releases the
+#: GIL, so a hashing thread holds it once a block; blocks of 16 MiB (~12 ms of sha256) keep it running
+#: beside a thread that holds the GIL (Python's switch interval is 5 ms), 256 kB blocks would not
+DIGEST_BLOCK = 16 << 20
+
+
+def stream_digest(fh, block: int = DIGEST_BLOCK) -> tuple[str, int]:
+    """``(sha256 hex digest, size in bytes)`` of what is left to read of the binary stream ``fh``."""
+    h, size = hashlib.sha256(), 0
+    buf = bytearray(block)
+    view = memoryview(buf)
+    while n := fh.readinto(buf):
+        h.update(view[:n])
+        size += n
+    return h.hexdigest(), size
+
+
 def file_digest(path) -> tuple[str, int]:
-    """``(sha256 hex digest, size in bytes)`` of the file at ``path``, both of the bytes read
-    (:func:`hashlib.file_digest`: one buffer reused, the GIL released while hashing)."""
-    with open(path, "rb") as fh:
-        digest = hashlib.file_digest(fh, "sha256")
-        return digest.hexdigest(), fh.tell()
+    """``(sha256 hex digest, size in bytes)`` of the file at ``path``, both of the bytes read."""
+    with open(path, "rb", buffering=0) as fh:
+        return stream_digest(fh)
+
+
+def _identity_of(st) -> tuple:
+    """What names one version of a file's bytes: device, inode, size and modification time."""
+    return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns
+
+
+class _EarlyDigest:
+    """The sha256 of one regular file, taken in a thread from its own descriptor."""
+
+    def __init__(self, fd: int):
+        self.identity = _identity_of(os.fstat(fd))
+        self._digest: tuple[str, int] | None = None
+        self._thread = threading.Thread(target=self._run, args=(fd,), name="labkit-early-sha256", daemon=True)
+        self._thread.start()
+
+    def _run(self, fd):
+        try:
+            with open(fd, "rb", buffering=0, closefd=True) as fh:
+                digest = stream_digest(fh)
+                if _identity_of(os.fstat(fh.fileno())) == self.identity and digest[1] == self.identity[2]:
+                    self._digest = digest  # else the file changed meanwhile: no digest
+        except OSError:
+            pass
+
+    def result(self) -> tuple[str, int] | None:
+        """``(sha256, size)``, or None when the file changed or could not be read (waits for the thread)."""
+        self._thread.join()
+        return self._digest
+
+
+#: digests begun by :func:`digest_in_background`, by the identity of the file they hash
+_EARLY: dict[tuple, _EarlyDigest] = {}
+
+
+def digest_in_background(path) -> bool:
+    """Begin taking the sha256 of the regular file at ``path`` in a thread; True when begun.
+
+    For a command that knows its input before its slow imports (``labkit process``): a reader that
+    opens the same file later takes the digest with :func:`early_digest` instead of hashing the
+    bytes again.  Nothing is begun for a folder, FIFO, device or a file that cannot be opened
+    (the reader names the problem).
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except (OSError, ValueError):
+        return False
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            os.close(fd)
+            return False
+        os.set_blocking(fd, True)
+        early = _EarlyDigest(fd)
+    except OSError:
+        os.close(fd)
+        return False
+    _EARLY[early.identity] = early
+    return True
+
+
+def early_digest(st) -> _EarlyDigest | None:
+    """The digest :func:`digest_in_background` began of the file whose ``os.fstat`` is ``st``, taken out
+    (each is used once), or None; its ``result()`` is None when the file changed while it was hashed."""
+    return _EARLY.pop(_identity_of(st), None)
 
 
 def _identity(path):

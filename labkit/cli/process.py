@@ -99,6 +99,9 @@ def run_process(args) -> int:
     from labkit.cli._allocator import tune_for_log
 
     tune_for_log(args.log)  # first: numpy reads its huge-page switch when it is imported
+    from labkit.storage import digest_in_background
+
+    digest_in_background(args.log)  # the log's sha256, taken while the reader's libraries are imported
     if args.max_decompressed_mb is not None and not args.max_decompressed_mb > 0:  # checked before anything is read
         from labkit.errors import IngestError
 

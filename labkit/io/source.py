@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from labkit.errors import IngestError
+from labkit.storage import DIGEST_BLOCK, early_digest
 
 BLOCK = 1 << 20
 HEAD_BLOCK = 1 << 16  # the first read of the head
@@ -65,8 +66,8 @@ DEFAULT_MAX_DECOMPRESSED_MB = 2048.0
 class _Hashing(io.RawIOBase):
     """Reads the raw file, feeding every byte to sha256 on the way."""
 
-    def __init__(self, fh):
-        self._fh, self.sha256, self.size = fh, hashlib.sha256(), 0
+    def __init__(self, fh, hashing: bool = True):
+        self._fh, self.sha256, self.size = fh, hashlib.sha256() if hashing else None, 0
 
     def readable(self):
         return True
@@ -74,13 +75,15 @@ class _Hashing(io.RawIOBase):
     def readinto(self, buf):
         n = self._fh.readinto(buf)
         if n:
-            self.sha256.update(memoryview(buf)[:n])
+            if self.sha256 is not None:
+                self.sha256.update(memoryview(buf)[:n])
             self.size += n
         return n
 
     def drain(self):
-        """Read (and hash) what the parser left, e.g. a gzip trailer."""
-        buf = bytearray(BLOCK)
+        """Read (and hash) what the parser left, e.g. a gzip trailer (in blocks that let a hashing
+        thread run beside one holding the GIL: :data:`labkit.storage.DIGEST_BLOCK`)."""
+        buf = memoryview(bytearray(DIGEST_BLOCK))
         while self.readinto(buf):
             continue
 
@@ -193,6 +196,15 @@ class _Replay(io.RawIOBase):
         return self._inner.readinto(buf) if self._inner is not None else 0
 
 
+def _digest_of_fd(fd: int) -> tuple[str, int]:
+    """``(sha256, size)`` of the whole file open as ``fd``, read from its start by ``pread``."""
+    h, offset = hashlib.sha256(), 0
+    while block := os.pread(fd, DIGEST_BLOCK, offset):
+        h.update(block)
+        offset += len(block)
+    return h.hexdigest(), offset
+
+
 def _open_file(path: Path):
     """A regular file opened for reading (no folder, device, FIFO or socket)."""
     try:
@@ -223,7 +235,9 @@ class Source:
         self.label, self.limits = label, limits
         self._path, self._data = path, data
         raw = io.BytesIO(data) if data is not None else _open_file(path)
-        self._raw = _Hashing(raw)
+        #: the digest a command began before reading (labkit.storage.digest_in_background), if any
+        self._early = early_digest(os.fstat(raw.fileno())) if data is None else None
+        self._raw = _Hashing(raw, hashing=self._early is None)
         magic = self._peek_raw(2)
         self.gzip = magic == b"\x1f\x8b"
         if self.gzip:
@@ -341,7 +355,8 @@ class Source:
         """Read and hash what is left of the raw file, which :meth:`finish` would otherwise do; may
         run in another thread while a parser reads the file by its path
         (:func:`labkit.io._fast.hash_in_background`)."""
-        self._raw.drain()
+        if self._early is None:
+            self._raw.drain()
 
     def reopen(self) -> Source:
         """A fresh Source on the same input (a second pass: the line-by-line parser)."""
@@ -353,8 +368,13 @@ class Source:
             self._read_ahead = None
 
     def finish(self) -> tuple[str, int]:
-        """sha256 and size of the raw bytes (reads and hashes what is left)."""
+        """sha256 and size of the raw bytes (reads and hashes what is left), or the digest begun
+        before the file was read, where it was of this very file, unchanged."""
         self._stop_read_ahead()
+        if self._early is not None:
+            digest = self._early.result() or _digest_of_fd(self._raw._fh.fileno())  # None: it changed, or failed
+            self.check_unchanged()
+            return digest
         self._raw.drain()
         return self._raw.sha256.hexdigest(), self._raw.size
 
