@@ -84,15 +84,24 @@ def sha256_of(path) -> str:
     return file_digest(path)[0]
 
 
-#: bytes read and hashed at a time by :func:`file_digest`: each read and each hash of a block releases the
-#: GIL, so a hashing thread holds it once a block; blocks of 16 MiB (~12 ms of sha256) keep it running
-#: beside a thread that holds the GIL (Python's switch interval is 5 ms), 256 kB blocks would not
+#: the most bytes read and hashed at a time (:func:`digest_block`): each read and each hash of a block
+#: releases the GIL, so a hashing thread holds it once a block; blocks of 16 MiB (~12 ms of sha256) keep
+#: it running beside a thread that holds the GIL (Python's switch interval is 5 ms), 256 kB blocks would not
 DIGEST_BLOCK = 16 << 20
 
 
-def stream_digest(fh, block: int = DIGEST_BLOCK) -> tuple[str, int]:
-    """``(sha256 hex digest, size in bytes)`` of what is left to read of the binary stream ``fh``."""
+def digest_block(size: int) -> int:
+    """The block in which to hash ``size`` bytes: 1/32 of them (so the buffer adds at most ~3 % to the
+    memory of a command that holds the data), between 1 MiB and :data:`DIGEST_BLOCK`."""
+    return min(DIGEST_BLOCK, max(1 << 20, size // 32))
+
+
+def stream_digest(fh, block: int | None = None) -> tuple[str, int]:
+    """``(sha256 hex digest, size in bytes)`` of what is left to read of the binary stream ``fh``
+    (a file: in blocks of :func:`digest_block` of its size, unless ``block`` is given)."""
     h, size = hashlib.sha256(), 0
+    if block is None:
+        block = digest_block(os.fstat(fh.fileno()).st_size)
     buf = bytearray(block)
     view = memoryview(buf)
     while n := fh.readinto(buf):

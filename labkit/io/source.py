@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from labkit.errors import IngestError
-from labkit.storage import DIGEST_BLOCK, early_digest
+from labkit.storage import digest_block, early_digest
 
 BLOCK = 1 << 20
 HEAD_BLOCK = 1 << 16  # the first read of the head
@@ -82,8 +82,12 @@ class _Hashing(io.RawIOBase):
 
     def drain(self):
         """Read (and hash) what the parser left, e.g. a gzip trailer (in blocks that let a hashing
-        thread run beside one holding the GIL: :data:`labkit.storage.DIGEST_BLOCK`)."""
-        buf = memoryview(bytearray(DIGEST_BLOCK))
+        thread run beside one holding the GIL: :func:`labkit.storage.digest_block`)."""
+        try:
+            size = os.fstat(self._fh.fileno()).st_size
+        except (OSError, io.UnsupportedOperation):  # bytes in memory
+            size = 0
+        buf = memoryview(bytearray(digest_block(size)))
         while self.readinto(buf):
             continue
 
@@ -199,7 +203,8 @@ class _Replay(io.RawIOBase):
 def _digest_of_fd(fd: int) -> tuple[str, int]:
     """``(sha256, size)`` of the whole file open as ``fd``, read from its start by ``pread``."""
     h, offset = hashlib.sha256(), 0
-    while block := os.pread(fd, DIGEST_BLOCK, offset):
+    step = digest_block(os.fstat(fd).st_size)
+    while block := os.pread(fd, step, offset):
         h.update(block)
         offset += len(block)
     return h.hexdigest(), offset
