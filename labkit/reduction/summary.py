@@ -111,14 +111,27 @@ def all_finite(x) -> bool:
         return bool(np.isfinite(np.add.reduce(x)))
 
 
+def _mean_std(x, total):
+    """Mean and sample std of the finite float64 array ``x`` whose sum is ``total``: the operations of
+    ``x.mean()`` and ``x.std(ddof=1)`` (the same values to the last bit), with the sum taken once."""
+    m = total / x.size
+    if x.size < 2:
+        return float(m), 0.0
+    d = x - m
+    np.multiply(d, d, out=d)
+    return float(m), float(np.sqrt(np.add.reduce(d) / (x.size - 1)))
+
+
 def _nan_stats(x):
     """Mean, sample std and count of the finite values; never inf (values near the float limit
     are scaled first, so the sums cannot overflow)."""
-    if all_finite(x):  # the usual window: no copy of its finite values
+    if x.dtype == np.float64 and x.ndim == 1 and x.size:  # the usual window: no copy of its finite values
         with np.errstate(over="ignore", invalid="ignore"):
-            m, s = float(x.mean()), float(x.std(ddof=1)) if x.size > 1 else 0.0
-        if np.isfinite(m) and np.isfinite(s):
-            return m, s, int(x.size)
+            total = np.add.reduce(x)  # NaN or infinite unless every value is finite (as all_finite)
+            if np.isfinite(total):
+                m, s = _mean_std(x, total)
+                if np.isfinite(m) and np.isfinite(s):
+                    return m, s, int(x.size)
     x = x[np.isfinite(x)]
     if x.size == 0:
         return np.nan, np.nan, 0

@@ -344,3 +344,17 @@ def test_process_file_summarises_the_holds_of_a_large_log_in_a_thread_pool(sampl
         process_file(log, config=config, write=False)
     assert handed[0] is None and isinstance(handed[1], ThreadPoolExecutor) and handed[2] is None
     assert handed[1]._shutdown  # shut down once the run is reduced
+
+
+@pytest.mark.parametrize("n", [2, 3, 7, 1001, 65_537])
+@pytest.mark.parametrize("scale", [1e-12, 1.0, 3e5, 1e150])
+def test_window_mean_and_std_are_numpys_to_the_last_bit(n, scale):
+    """The window statistics take the sum once and reuse it: the same mean and sample std as
+    ``x.mean()`` and ``x.std(ddof=1)``, bit for bit; a NaN or an infinity in the window falls back
+    to the finite values."""
+    from labkit.reduction.summary import _nan_stats
+
+    x = np.random.default_rng(n).normal(5.0, 2.0, n) * scale
+    assert _nan_stats(x) == (float(x.mean()), float(x.std(ddof=1)), n)
+    y = np.append(x, [np.nan, np.inf])
+    assert _nan_stats(y) == (float(x.mean()), float(x.std(ddof=1)), n)
