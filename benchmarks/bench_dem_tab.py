@@ -21,8 +21,8 @@ shows before the start. Then:
 
 The page showing an error (an error box, an exception, "Traceback", "internal error") or the results
 not drawn within ``--timeout`` ends the run with exit status 1. Developing the script:
-``--method lbm --resolution 3 --no-study`` (~20 s) or ``--method kozeny-carman`` (a closed form,
-computed in the page's process, no prediction shown).
+``--method kozeny-carman`` (a closed form, computed in the page's process, no prediction shown: ~10 s
+from Compute at load 5-7) or ``--resolution 3 --no-study`` (the background job's path: ~50 s at load 6).
 
     python benchmarks/bench_dem_tab.py [--method lbm] [--resolution R] [--no-study] [--timeout 1200]
 
@@ -155,12 +155,18 @@ def compute(driver, timeout, poll):
         time.sleep(poll)
 
 
+def voxel_method(method) -> bool:
+    """Whether the tab runs ``method`` in the background (a voxel method), not as a closed form."""
+    from labkit.workflows.porescale import permeability_methods
+
+    return next(m for m in permeability_methods() if m.name == method).voxels
+
+
 def estimate_here(method, resolution, study):
     """The tab's estimate computed in this process with the same arguments (seconds, basis), or None."""
     from labkit.workflows import estimates
-    from labkit.workflows.porescale import permeability_methods
 
-    if not next(m for m in permeability_methods() if m.name == method).voxels:
+    if not voxel_method(method):
         return None
     e = estimates.permeability_seconds(str(PARTICLES), box=str(BOX), method=method, resolution=resolution,
                                        study=study)
@@ -203,7 +209,7 @@ def main():
         d = [a - b for a, b in zip(cpu_after, cpu_before)]
         print(f"  CPU during the run: {100 * (sum(d) - d[3] - d[4]) / sum(d):.0f} % busy, "
               f"{100 * d[7] / sum(d):.1f} % stolen by the host")
-    voxels = estimate_here(args.method, args.resolution, study) is not None
+    voxels = voxel_method(args.method)
     print(f"  DEM tab: bundled packing, method {args.method}, resolution {res}"
           + (f", resolution study {'on' if study else 'off'}" if voxels else " (a closed form)"))
     if error:
@@ -215,7 +221,7 @@ def main():
         print(f"  predicted (the same estimate computed here): {here[0]:.0f} s ({here[1]})")
     if done:
         print(f"  to each stress done (s after Compute, of {total}): "
-              + ", ".join(f"{i}: {t:.0f}" for i, t in sorted(done.items())))
+              + ", ".join(f"{i}: {t:.0f}" for i, t in sorted(done.items()) if i))
     if args.method == "lbm" and args.resolution is None and study:
         target = f"target {TARGET_S:g} s: {'met' if measured <= TARGET_S else 'not met'}"
     else:
