@@ -10,16 +10,17 @@ resolution, with the resolution study, as the tab starts), and reads the predict
 shows before the start. Then:
 
 ``measured_s``
-    From clicking Compute to the results drawn: the permeability curve's heading and table (its grid
-    drawn), the heading "This run against the DEM curve" with its verdicts, and the page's script run
-    ended (Streamlit marks the app's root element ``notRunning``). It holds the job's start (a worker
+    From clicking Compute to the results drawn: the permeability curve's heading and table, the
+    heading "This run against the DEM curve" and the table under it (the differences), and the page's
+    script run ended (Streamlit marks the app's root element ``notRunning``). It holds the job's start (a worker
     process: its imports, the reading of the packing), the computation, the page's rerun once the job
     ends and the validation of the run against the curve. Target (LBM at the default resolution): 300 s.
 ``to stress i``
     From the click to the progress bar first reading "i/N closure stresses done" (the bar is read
     every ``--poll`` seconds, so each is late by up to that much).
 
-The page showing an error (an error box, an exception, "Traceback", "internal error") or the results
+The page showing an error (an error box on view other than a failed verdict, "✗ ... against ...",
+which is a result; an exception; "Traceback"; "internal error") or the results
 not drawn within ``--timeout`` ends the run with exit status 1. Developing the script:
 ``--method kozeny-carman`` (a closed form, computed in the page's process, no prediction shown: ~10 s
 from Compute at load 5-7) or ``--resolution 3 --no-study`` (the background job's path: ~50 s at load 6).
