@@ -16,6 +16,9 @@ import streamlit as st
 from labkit.workflows import jobs
 
 _KEY = "long_jobs"
+#: seconds between redraws of a running job's progress bar. A redraw costs the server ~0.13 s of CPU
+#: and the browser some more; every second, the two took ~25 % of a core from a two-core computation.
+REFRESH_SECONDS = 2.0
 
 
 def duration(seconds: float) -> str:
@@ -121,10 +124,10 @@ def remaining_seconds(p):
 
 
 def follow(name: str, stress_text=None) -> None:
-    """The running job called ``name``: a progress bar refreshed every second and a Cancel button; the
+    """The running job called ``name``: a progress bar redrawn every :data:`REFRESH_SECONDS` and a Cancel button; the
     whole page is run again when the job ends (or is cancelled)."""
 
-    @st.fragment(run_every=1.0)
+    @st.fragment(run_every=REFRESH_SECONDS)
     def panel():
         job = get(name)
         if job is None or not job.running():

@@ -16,8 +16,12 @@ shows before the start. Then:
     process: its imports, the reading of the packing), the computation, the page's rerun once the job
     ends and the validation of the run against the curve. Target (LBM at the default resolution): 300 s.
 ``to stress i``
-    From the click to the progress bar first reading "i/N closure stresses done" (the bar is read
-    every ``--poll`` seconds, so each is late by up to that much).
+    From the click to the progress bar first reading "i/N closure stresses done" (the page redraws the
+    bar every :data:`long_jobs.REFRESH_SECONDS`, so each is late by up to that much).
+
+Both are timed in the page itself (a script the benchmark installs at the click reads the bar and
+looks for the results every 250 ms); the benchmark reads those times, and looks for an error on the
+page, every ``--poll`` seconds (default 5), so that its own reading costs the computation little CPU.
 
 The page showing an error (an error box on view other than a failed verdict, "✗ ... against ...",
 which is a result; an exception; "Traceback"; "internal error") or the results
@@ -131,29 +135,49 @@ def missing(driver) -> list[str]:
     return [name for name, there in parts.items() if not there]
 
 
+#: installed in the page at the click: every 250 ms, the first time each "i/N closure stresses done" is read
+#: and the time all the results are drawn, in ms after the click (the page's own clock); the cheap
+#: queries run first, the XPath of the results only once their heading is there
+WATCH = """
+const CURVE = arguments[0], CURVE_TABLE = arguments[1], VAL = arguments[2], VAL_TABLE = arguments[3];
+const DONE = /(\\d+)\\/(\\d+) closure stresses done/;
+const one = (q) => document.evaluate(q, document, null, XPathResult.FIRST_ORDERED_NODE_TYPE, null).singleNodeValue;
+const s = window.__labkitWatch = {t0: performance.now(), done: {}, total: null, drawn: null};
+s.timer = setInterval(() => {
+  const now = performance.now() - s.t0;
+  for (const bar of document.querySelectorAll("[data-testid='stProgress']")) {
+    const m = DONE.exec(bar.textContent);
+    if (m) { s.total = +m[2]; if (!(m[1] in s.done)) s.done[m[1]] = now; }
+  }
+  const app = document.querySelector("[data-testid='stApp']");
+  if (app && app.getAttribute("data-test-script-state") === "notRunning" && one(CURVE) && one(VAL)
+      && one(CURVE_TABLE) && one(VAL_TABLE)) { s.drawn = now; clearInterval(s.timer); }
+}, 250);
+"""
+
+
 def compute(driver, timeout, poll):
-    """Click Compute; ``(seconds to the results drawn, {i: seconds to "i/N closure stresses done"}, N)``."""
+    """Click Compute; ``(seconds to the results drawn, {i: seconds to "i/N closure stresses done"}, N)``.
+
+    The times are taken in the page (:data:`WATCH`, every 250 ms); this process reads them, and looks
+    for an error on the page, every ``poll`` seconds. Reading the page through WebDriver (its text, whether
+    elements are displayed) makes Chromium lay the page out: every 0.5 s that took ~25 % of a core, which
+    the computation being timed then lacked."""
     button = bd.until(driver, EC.element_to_be_clickable((By.CSS_SELECTOR, COMPUTE)))
+    driver.execute_script(WATCH, CURVE_HEADING, CURVE_TABLE, VALIDATION_HEADING, VALIDATION_TABLE)
     t0 = time.perf_counter()
     button.click()
-    done, total = {}, None
-    time.sleep(poll)
     while True:
-        now = time.perf_counter() - t0
-        left = missing(driver)
-        if not left:
-            return now, done, total
+        time.sleep(poll)
+        seen = driver.execute_script("const s = window.__labkitWatch; return {done: s.done, total: s.total, drawn: s.drawn};")
+        done = {int(i): t / 1000 for i, t in seen["done"].items()}
+        if seen["drawn"] is not None:
+            return seen["drawn"] / 1000, done, seen["total"]
         error = page_error(driver)
         if error:
             raise PageError(error)
-        for bar in driver.find_elements(By.CSS_SELECTOR, "[data-testid='stProgress']"):
-            m = DONE.search(bar.text)
-            if m:
-                total = int(m.group(2))
-                done.setdefault(int(m.group(1)), now)
-        if now > timeout:
-            raise PageError(f"{timeout:g} s after Compute, not drawn: {', '.join(left)}")
-        time.sleep(poll)
+        if time.perf_counter() - t0 > timeout:
+            raise PageError(f"{timeout:g} s after Compute, not drawn: {', '.join(missing(driver))}")
 
 
 def voxel_method(method) -> bool:
@@ -181,7 +205,8 @@ def main():
                     help="voxels across the median diameter (default: the method's default, the box untouched)")
     ap.add_argument("--no-study", action="store_true", help="untick the resolution study (one solve a stress)")
     ap.add_argument("--timeout", type=float, default=1200.0, help="seconds from Compute to give up [1200]")
-    ap.add_argument("--poll", type=float, default=0.5, help="seconds between reads of the page while it runs [0.5]")
+    ap.add_argument("--poll", type=float, default=5.0,
+                    help="seconds between this process's reads of the page while it runs [5]; the times are taken in the page")
     args = ap.parse_args()
     study = not args.no_study
     load_before, cpu_before = os.getloadavg(), bd.cpu_times()
