@@ -11,10 +11,18 @@ from pathlib import Path
 import pytest
 
 from labkit.workflows import jobs
-from repo_paths import APP
+from repo_paths import APP, SAMPLE
 
 #: seconds within which a cancelled job's process must be gone and the server idle
 IDLE_WITHIN = 10.0
+PSI = 6894.757
+
+
+def bundled_stresses_psi() -> list[float]:
+    """The closure stresses of the bundled packing's box file, in its order [psi]."""
+    lines = (SAMPLE / "synthetic_dem_box.csv").read_text(encoding="utf-8").splitlines()
+    rows = [line for line in lines if line and not line.startswith("#")][1:]
+    return [float(row.split(",")[0]) for row in rows]
 
 
 @pytest.fixture
@@ -111,8 +119,13 @@ def test_an_lbm_job_reports_each_closure_stress_before_it_is_cancelled(page):
     assert job.running() and job.progress().done >= 1, job.error
     page.run()
     text = progress_text(page)
-    assert text.startswith("1/5 closure stresses done (290 psi)") or text.startswith("2/5"), text
-    assert job.progress().stress_pa == pytest.approx(290 * 6894.757, rel=1e-6)
+    stresses = bundled_stresses_psi()
+    # the job goes on between the page's run and the reads below: each is checked against its own count
+    shown = re.match(r"(\d+)/5 closure stresses done \(([\d,]+) psi\)", text)
+    assert shown and 1 <= int(shown.group(1)) < 5, text
+    assert float(shown.group(2).replace(",", "")) == stresses[int(shown.group(1)) - 1], text
+    p = job.progress()
+    assert p.done >= int(shown.group(1)) and p.stress_pa == pytest.approx(stresses[p.done - 1] * PSI, rel=1e-6)
     cancel_and_check_idle(page, job)
 
 
@@ -156,7 +169,7 @@ def test_generate_a_packing_predicts_its_time_follows_it_and_hands_its_tables_on
     assert not page.exception and not dem_tab(page).error, [e.value for e in dem_tab(page).error]
     job = page.session_state["long_jobs"].entries["dem_pack"]["job"]
     assert job.kind == "pack" and job.wait(120) == "done", job.error
-    assert [round(s["stress_pa"] / 6894.757) for s in job.progress().steps] == [2000, 4000, 6000]
+    assert [round(s["stress_pa"] / PSI) for s in job.progress().steps] == [2000, 4000, 6000]
     page.run()
     tab = dem_tab(page)
     assert any(s.value.startswith("Packing made: 4 grains in ") for s in tab.success), [s.value for s in tab.success]
