@@ -67,6 +67,14 @@ Scheme
   would set flush-to-zero in the whole process. Measured on a 64^3 simple
   cubic cell, 1000 steps, on the shared 2-core machine: 1.94 and 2.32 MLUPS with -O3 against
   2.17 and 1.71 with -Ofast, a difference within the run-to-run noise.
+* Generated kernels are kept in labkit's cache folder (:func:`labkit.constants.cache_dir`, ``lbm-kernels/``):
+  pystencils compiles a kernel's C once and keeps the module, but generating the kernel (lbmpy's
+  collision rule, pystencils' code) costs ~3 s of CPU in every process. The kernel pystencils made is
+  kept as a pickle keyed by the sha256 of this module's source, the kernel's arguments, the CPU's flags
+  and the versions of pystencils, lbmpy and sympy (:func:`_kernel_key`); any change of those makes a new
+  key, and a file that cannot be read back as a kernel is made again. ``LABKIT_CACHE_DIR=0`` turns the
+  cache off. The cache folder is the user's own: a pickle there is loaded as pystencils loads its
+  compiled modules from its own folder.
 * Update rate: ``benchmarks/bench_lbm_rate.py`` (the step as it was, with pystencils' built-in
   periodicity and the bounce-back in numpy, against this one, both precisions; results in
   ``benchmarks/RESULTS.md``).
@@ -78,10 +86,16 @@ and the registry's stated error).
 from __future__ import annotations
 
 import functools
+import hashlib
+import os
+import pickle
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
+
+from labkit.constants import cache_dir
 
 __all__ = ["OPTIMISATION", "TAU", "TAUS", "FORCE", "CHECK_EVERY", "TOLERANCE", "MAX_STEPS", "PRECISION", "PRECISIONS",
            "RESIDUAL_FLOOR", "RATIO_SPREAD", "Flow", "LBMResult", "remaining_error", "solve"]
@@ -189,10 +203,98 @@ def _vector_target():
     return max(targets, key=lambda t: t.value) if targets else None
 
 
+#: the folder, in labkit's cache folder, of the generated kernels (see the module doc)
+KERNEL_CACHE = "lbm-kernels"
+
+
+def _cpu_identity():
+    """What sets the SIMD code pystencils generates on this machine, read cheaply: the CPU's flags line
+    of ``/proc/cpuinfo``; None where there is none (then :func:`_vector_target` decides)."""
+    try:
+        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as fh:
+            for line in fh:
+                if line.startswith(("flags", "Features")):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return None
+
+
+def _kernel_key(tau: float, force: float, precision: str, cpu: str) -> str:
+    """The cache key of a generated kernel: sha256 of this module's source, the arguments, the CPU
+    (:func:`_cpu_identity`, or the SIMD target), the optimisation flags and the versions of the
+    libraries that generate it."""
+    from importlib.metadata import version
+
+    h = hashlib.sha256(Path(__file__).read_bytes())
+    h.update(repr((float(tau), float(force), precision, cpu, OPTIMISATION, version("pystencils"), version("lbmpy"),
+                   version("sympy"))).encode())
+    return h.hexdigest()
+
+
+def _kernel_file(tau: float, force: float, precision: str, cpu: str):
+    """The cache file of a generated kernel, or None without a cache folder."""
+    folder = cache_dir()
+    if folder is None:
+        return None
+    return folder / KERNEL_CACHE / f"{_kernel_key(tau, force, precision, cpu)}.pickle"
+
+
+def _load_kernel(path):
+    """``(pystencils Kernel, directions, opposite)`` from ``path``, or None (missing, unreadable, not a kernel)."""
+    from pystencils.codegen.kernel import Kernel
+
+    try:
+        with open(path, "rb") as fh:
+            kept = pickle.load(fh)
+    except FileNotFoundError:
+        return None
+    except Exception:  # noqa: BLE001 - a truncated or foreign file: generated again and replaced
+        return None
+    if not (isinstance(kept, tuple) and len(kept) == 3 and isinstance(kept[0], Kernel)):
+        return None
+    return kept[0], np.asarray(kept[1], dtype=int), np.asarray(kept[2], dtype=int)
+
+
+def _keep_kernel(path, kernel, directions, opposite) -> None:
+    """Write the generated kernel to ``path`` (a temporary file renamed into place); a failure (read-only
+    folder, full disk) leaves no file and is not an error."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(tmp, "wb") as fh:
+            pickle.dump((kernel, directions.tolist(), opposite.tolist()), fh, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, path)
+    except Exception:  # noqa: BLE001 - a kernel that cannot be kept is generated again next time
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+
+
 @functools.lru_cache(maxsize=16)
 def _kernel(tau: float, force: float, precision: str = "float64"):
+    """The kernel of :func:`_generate_kernel`, compiled, once per process: from labkit's cache folder
+    where it was generated before (see the module doc), else generated and kept there; returns
+    (kernel, directions, opposite)."""
+    cpu = _cpu_identity()
+    vector = _vector_target() if cpu is None else None
+    path = _kernel_file(tau, force, precision, cpu if cpu is not None else str(vector))
+    kept = _load_kernel(path) if path is not None else None
+    if kept is not None:
+        kernel, directions, opposite = kept
+        return _jit().compile(kernel), directions, opposite
+    if cpu is not None:
+        vector = _vector_target()
+    kernel, directions, opposite = _generate_kernel(tau, force, precision, vector)
+    if path is not None:
+        _keep_kernel(path, kernel, directions, opposite)
+    return _jit().compile(kernel), directions, opposite
+
+
+def _generate_kernel(tau: float, force: float, precision: str, vector):
     """The fused stream (pull) + halfway bounce-back + TRT collide kernel on an array with one ghost
-    layer, generated once per process; returns (kernel, directions, opposite).
+    layer, as pystencils generates it (not compiled); returns (kernel, directions, opposite).
 
     The kernel reads a solid flag s (1 solid, 0 fluid) with the same ghost layer. A population f_i
     pulled from a solid cell x - c_i is replaced by f_opp(i)(x) of the same cell (halfway bounce-back),
@@ -226,13 +328,12 @@ def _kernel(tau: float, force: float, precision: str = "float64"):
     fluid = sp.Symbol("fluid_flag")
     rule = ps.AssignmentCollection([ps.Assignment(a.lhs, fluid * a.rhs) for a in rule.main_assignments],
                                    [ps.Assignment(fluid, 1 - flag[0, 0, 0]), *rule.subexpressions])
-    vector = _vector_target()
     kernel_config = ps.CreateKernelConfig(target=vector or ps.Target.CPU, jit=_jit(), ghost_layers=1)
     kernel_config.cpu.openmp.enable = True
     if vector is not None:
         kernel_config.cpu.vectorize.enable = True
         kernel_config.cpu.vectorize.assume_inner_stride_one = True
-    kernel = ps.create_kernel(rule, kernel_config).compile()
+    kernel = ps.create_kernel(rule, kernel_config)
     return kernel, np.array(directions, dtype=int), np.array(opposite, dtype=int)
 
 
