@@ -149,7 +149,8 @@ LBM_MLUPS = 45.0
 LBM_STEPS_PER_SETTLING = 1.34
 LBM_STEPS_OFFSET = 190
 #: One-off cost of the first voxel solve in a process [s]: PoreSpy's numba compilation for the throat screen
-#: and the generation of each lattice-Boltzmann kernel (about 3 s each once its compiled module is cached).
+#: and the generation of each lattice-Boltzmann kernel (~6 s each where labkit's cache folder does not hold it
+#: yet, ~1.5 s where it does: :mod:`labkit.models.porescale.lbm`); the upper figure is kept.
 SETUP_SECONDS = 15.0
 #: Time steps per squared diffusion length where the porosity and surface are not given.
 LBM_STEPS_PER_LENGTH2 = 1.6
