@@ -4,6 +4,7 @@ is generated again, and without a cache folder nothing is written.
 
 The kernel is this process's own (``lbm._kernel``: generated, or read from the session's cache folder,
 once a process), handed out by a stand-in for ``lbm._generate_kernel`` that counts its calls."""
+import importlib.util
 import pickle
 
 import pytest
@@ -12,7 +13,8 @@ from labkit.models.porescale import lbm
 from labkit.models.porescale.packing import simple_cubic
 from labkit.models.porescale.voxelise import voxelise
 
-pytest.importorskip("lbmpy")
+#: lbmpy is imported by the tests that need it, not when the tests are collected (~1.8 s a process)
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("lbmpy") is None, reason="needs lbmpy (labkit[porescale])")
 
 #: a single-sphere cell keeps the largest relaxation time (test_lbm_kernel.py), so its solves use this kernel
 TAU, PRECISION = lbm.TAU, lbm.PRECISION

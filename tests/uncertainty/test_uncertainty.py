@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from scipy.stats import t as t_dist
 
 from labkit.config import RunConfig, load_config
 from labkit.errors import ConfigError
@@ -90,6 +89,8 @@ def test_hand_computed_budget_for_the_table7_stage(table7):
     assert got["dof"] == pytest.approx(nu_eff, rel=1e-6)
     assert stages["permeability_D_u"].iloc[0] == pytest.approx(u_k / DARCY, rel=1e-6)
     assert stages["permeability_D_dof"].iloc[0] == pytest.approx(nu_eff, rel=1e-6)
+    from scipy.stats import t as t_dist  # the reference quantile; labkit's own avoids scipy.stats
+
     assert stages["permeability_D_U95"].iloc[0] == pytest.approx(t_dist.ppf(0.975, nu_eff) * u_k / DARCY, rel=1e-6)
     shares = {b["input"]: b["share_percent"] for b in got["budget"]}
     assert set(shares) == set(var)
