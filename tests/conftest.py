@@ -27,6 +27,27 @@ os.environ.update(
 )
 os.environ.pop("LABKIT_SETTINGS", None)  # the display settings file: the user's own is not read
 
+
+def _share_generated_kernels():
+    """The session's processes keep the generated lattice-Boltzmann kernels in one folder: labkit's
+    ``lbm-kernels`` and pystencils' cache (its compiled modules and lbmpy's equilibrium moments) of every
+    pytest-xdist worker are links into the folder of the process that started the workers. Generating
+    and compiling a kernel costs ~8 s of CPU; without this every worker does it again. Both caches are
+    safe to share between processes: labkit writes a kernel to a temporary file and renames it,
+    pystencils compiles under a lock file, joblib writes its entries atomically."""
+    shared = os.environ.get("LABKIT_TESTS_SHARED_KERNELS") if os.environ.get("PYTEST_XDIST_WORKER") else None
+    if shared is None:  # the session's first process: the folder is its own, removed with its home
+        shared = str(SESSION_HOME / "shared-kernels")
+        os.environ["LABKIT_TESTS_SHARED_KERNELS"] = shared
+    for link, target in ((SESSION_HOME / "labkit-cache" / "lbm-kernels", Path(shared, "lbm-kernels")),
+                         (SESSION_HOME / ".cache" / "pystencils", Path(shared, "pystencils"))):
+        target.mkdir(parents=True, exist_ok=True)
+        link.parent.mkdir(parents=True, exist_ok=True)
+        link.symlink_to(target, target_is_directory=True)
+
+
+_share_generated_kernels()
+
 import pytest  # noqa: E402
 from hypothesis import settings  # noqa: E402
 

@@ -101,3 +101,32 @@ def test_a_cache_folder_that_cannot_be_written_is_not_an_error(cache, generation
     cache.parent.write_text("a file where the cache folder should be")  # mkdir fails, even for root
     kernel, _, _ = lbm._kernel(TAU, lbm.FORCE, PRECISION)
     assert kernel is not None and len(generations) == 1 and cache.parent.is_file()
+
+
+#: flags lines of /proc/cpuinfo: this machine's, and CPUs with more and fewer SIMD sets
+FLAG_LINES = [
+    "fpu sse sse2 ssse3 sse4_1 sse4_2",
+    "fpu sse sse2 ssse3 sse4_1 sse4_2 avx",  # AVX without AVX2: SSE only
+    "fpu sse sse2 ssse3 sse4_1 sse4_2 avx avx2 fma",
+    "fpu sse sse2 ssse3 sse4_1 sse4_2 avx avx2 avx512f avx512bw",
+    "fpu sse sse2 ssse3 sse4_1 sse4_2 avx avx2 avx512f avx512_fp16",
+    "fpu sse sse2",  # no SIMD set pystencils uses: scalar code
+]
+
+
+@pytest.mark.parametrize("line", FLAG_LINES + [lbm._cpu_identity() or "fpu"])
+def test_the_simd_target_read_from_the_flags_is_the_one_pystencils_probe_gives(line, monkeypatch):
+    """``_vector_target`` reads the flags line instead of running py-cpuinfo (~2 s in a subprocess):
+    pystencils' own probe, handed the same flags, chooses the same instruction set."""
+    cpuinfo = pytest.importorskip("cpuinfo")
+    import pystencils.codegen.target as targets
+
+    monkeypatch.setattr("platform.machine", lambda: "x86_64")
+    monkeypatch.setattr(cpuinfo, "get_cpu_info", lambda: {"flags": line.split()})
+    targets._available_vector_targets.cache_clear()
+    try:
+        probed = targets.Target.available_vector_cpu_targets()
+    finally:
+        targets._available_vector_targets.cache_clear()
+    widest = max(probed, key=lambda t: t.value) if probed else None
+    assert lbm._vector_target(line) == widest

@@ -195,11 +195,30 @@ def _jit():
     return CpuJit(compiler_info=CompilerInfo.get_default(optlevel=OPTIMISATION, openmp=True))
 
 
-def _vector_target():
-    """The widest SIMD instruction set pystencils can use on this CPU (None: scalar code)."""
+#: pystencils' x86 SIMD targets and the CPU flags each needs: the rule of pystencils' own probe
+#: (``Target.available_vector_cpu_targets``), which asks py-cpuinfo, ~2 s in a subprocess
+_X86_VECTOR_FLAGS = (("X86_SSE", frozenset({"sse", "sse2", "ssse3", "sse4_1", "sse4_2"})),
+                     ("X86_AVX", frozenset({"avx", "avx2"})),
+                     ("X86_AVX512", frozenset({"avx512f"})),
+                     ("X86_AVX512_FP16", frozenset({"avx512_fp16"})))
+_X86_MACHINES = ("x86_64", "x86", "AMD64", "i386")
+
+
+def _vector_target(cpu_flags=None):
+    """The widest SIMD instruction set pystencils can use on this CPU (None: scalar code).
+
+    On x86 with the flags line of ``/proc/cpuinfo`` (``cpu_flags``, :func:`_cpu_identity`) the
+    targets follow from the flags by the rule of :data:`_X86_VECTOR_FLAGS`; elsewhere pystencils
+    probes the CPU itself."""
+    import platform
+
     import pystencils as ps
 
-    targets = ps.Target.available_vector_cpu_targets()
+    if cpu_flags is not None and platform.machine() in _X86_MACHINES:
+        have = set(cpu_flags.split())
+        targets = [getattr(ps.Target, name) for name, needs in _X86_VECTOR_FLAGS if needs <= have]
+    else:
+        targets = list(ps.Target.available_vector_cpu_targets())
     return max(targets, key=lambda t: t.value) if targets else None
 
 
@@ -285,7 +304,7 @@ def _kernel(tau: float, force: float, precision: str = "float64"):
         kernel, directions, opposite = kept
         return _jit().compile(kernel), directions, opposite
     if cpu is not None:
-        vector = _vector_target()
+        vector = _vector_target(cpu)
     kernel, directions, opposite = _generate_kernel(tau, force, precision, vector)
     if path is not None:
         _keep_kernel(path, kernel, directions, opposite)
