@@ -3,13 +3,15 @@
 How it stays fast and offline-safe, and still honest:
 - the wheel is built by ``pip wheel --no-deps`` (setuptools comes from pip's cache or configured index);
 - the fresh venv gets the wheel alone (``pip install --no-deps --no-index``); its third-party
-  dependencies (streamlit, pandas, ...) are borrowed from the test venv by a ``.pth`` line naming
-  that venv's site-packages. A plain path line appends the folder to ``sys.path`` without running
+  dependencies (streamlit, pandas, ...) are borrowed from the test venv by ``.pth`` lines naming
+  that venv's site-packages (and the base interpreter's, for a venv made with
+  ``--system-site-packages``). A plain path line appends the folder to ``sys.path`` without running
   that folder's own ``.pth`` files, so the test venv's *editable* labkit finder is never activated:
   the test asserts that ``labkit`` and its app are imported from the fresh venv, and it runs
   from an empty folder, not the checkout.
 """
 import os
+import site as site_module
 import subprocess
 import sys
 import sysconfig
@@ -41,7 +43,10 @@ def fresh_venv(tmp_path_factory):
     py = venv / "bin" / "python"
     site = Path(subprocess.run([py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
                                capture_output=True, text=True, check=True).stdout.strip())
-    (site / "_labkit_test_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n", encoding="utf-8")
+    # the test venv's own site-packages, and the base interpreter's where that venv sees them as well
+    borrowed = [sysconfig.get_paths()["purelib"]] + [p for p in site_module.getsitepackages() if p in sys.path]
+    (site / "_labkit_test_deps.pth").write_text("".join(f"{p}\n" for p in dict.fromkeys(borrowed)),
+                                               encoding="utf-8")
     install = subprocess.run([py, "-m", "pip", "install", "--no-deps", "--no-index", "-q", str(wheel)],
                              capture_output=True, text=True, timeout=300)
     assert install.returncode == 0, install.stderr[-3000:]
