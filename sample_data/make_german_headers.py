@@ -10,16 +10,19 @@ Durchfluss, Differenzdruck, Temperatur, ...); the width sensors carry this lab's
 ("Messwert Weg li", "Messwert Weg re"), which only the column map names, so without it the
 log has no pack width. Deterministic: no random numbers; running it again gives the same bytes.
 
-    python sample_data/make_german_headers.py
+    python sample_data/make_german_headers.py [FOLDER]
+
+FOLDER (default: this script's folder) is where the two files are written.
 """
 import csv
 import json
+import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 SRC = HERE / "table7_lab_export.txt"
-OUT = HERE / "table7_german_headers.csv"
-MAP = HERE / "column_map_german_headers.json"
+OUT = "table7_german_headers.csv"
+MAP = "column_map_german_headers.json"
 #: the source's header (name before the unit) -> the German header's name; the unit is kept
 GERMAN = {"Elapsed Time": "Zeit", "Pc": "Schließdruck", "Pp": "Porendruck", "Closure Stress": "Schließspannung",
           "LT-321": "Messwert Weg li", "LT-322": "Messwert Weg re", "wf1": "Spaltweite 1", "wf2": "Spaltweite 2",
@@ -36,15 +39,16 @@ def german_header(cell: str) -> str:
     return f"{GERMAN[name.strip()]} [{unit}"
 
 
-def main():
+def main(folder=HERE):
+    folder = Path(folder)
     rows = list(csv.reader(SRC.open(encoding="utf-8"), delimiter="\t"))
     keep = [i for i, c in enumerate(rows[0]) if c.partition(" [")[0].strip() not in LEFT_OUT]
     lines = [";".join(german_header(rows[0][i]) for i in keep)]
     lines += [";".join(r[i].replace(".", ",") for i in keep) for r in rows[1:] if r]
-    OUT.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    MAP.write_text(json.dumps(COLUMN_MAP, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
-    print(f"wrote {OUT.name} ({len(lines) - 1} records) and {MAP.name}")
+    (folder / OUT).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    (folder / MAP).write_text(json.dumps(COLUMN_MAP, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+    print(f"wrote {OUT} ({len(lines) - 1} records) and {MAP} in {folder}")
 
 
 if __name__ == "__main__":
-    main()
+    main(*sys.argv[1:2])

@@ -165,13 +165,15 @@ def test_german_headers_are_matched_as_labs_write_them():
     assert all(len(v) == 1 for v in owners.values()), {k: v for k, v in owners.items() if len(v) > 1}
 
 
-def test_the_german_sample_is_the_script_output():
+def test_the_german_sample_is_the_script_output(tmp_path):
     import subprocess
     import sys
 
-    before = GERMAN.read_bytes(), GERMAN_MAP.read_bytes()
-    subprocess.run([sys.executable, str(SAMPLE / "make_german_headers.py")], check=True, capture_output=True)
-    assert (GERMAN.read_bytes(), GERMAN_MAP.read_bytes()) == before
+    # written to a folder of the test's own: the bundled files are read by other tests meanwhile
+    subprocess.run([sys.executable, str(SAMPLE / "make_german_headers.py"), str(tmp_path)], check=True,
+                   capture_output=True)
+    made = (tmp_path / GERMAN.name).read_bytes(), (tmp_path / GERMAN_MAP.name).read_bytes()
+    assert made == (GERMAN.read_bytes(), GERMAN_MAP.read_bytes())
     assert "Schließdruck [bar]" in GERMAN.read_text(encoding="utf-8").splitlines()[0]
 
 
