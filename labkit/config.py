@@ -311,6 +311,18 @@ def _reject_non_finite(data, source, path=""):
         raise ConfigError(f"{path} = {data!r} is not a finite number", file=source, expected="a finite number")
 
 
+@lru_cache(maxsize=512, typed=True)
+def _read_quantity(value, unit):
+    """``(SI value, value in unit)`` of a configuration's quantity (a number in ``unit`` or a string with
+    its own unit), read once a process: pint's parse and conversions take ~1 ms a field, and every
+    configuration made (each run, override and reprocess) reads the same fields. ``typed``: True
+    and 1 are different keys. An unreadable value raises and is not kept."""
+    from labkit.units import parse_quantity
+
+    q = parse_quantity(value, default_unit=unit)
+    return float(q.to(_SI[unit]).magnitude), float(q.to(unit).magnitude)
+
+
 def _si_value(section, key, value, field, source):
     """A quantity field in SI, finite and within the schema's bounds (also for strings with units)."""
     from labkit.units import UnitsError, expected_quantity, parse_quantity
@@ -318,14 +330,16 @@ def _si_value(section, key, value, field, source):
     unit = field["x-unit"]
     where = f"{section}.{key}"
     try:
-        q = parse_quantity(value, default_unit=unit, what=where)
-        si = float(q.to(_SI[unit]).magnitude)
+        try:
+            si, lab = _read_quantity(value, unit)  # a list or table: TypeError (unhashable)
+        except Exception:  # noqa: BLE001 - read again, uncached, for the error that names the field
+            q = parse_quantity(value, default_unit=unit, what=where)
+            si, lab = float(q.to(_SI[unit]).magnitude), float(q.to(unit).magnitude)
     except UnitsError as exc:
         raise ConfigError(exc.message, file=source, expected=exc.expected or expected_quantity(unit)) from None
     except Exception:  # pint: dimensionality and parse errors of several types
         raise ConfigError(f"{where} = {str(value)[:40]!r} is not {expected_quantity(unit).split(',')[0]}",
                           file=source, expected=expected_quantity(unit)) from None
-    lab = float(q.to(unit).magnitude)
     low, strict = field.get("exclusiveMinimum"), True
     if low is None:
         low, strict = field.get("minimum"), False

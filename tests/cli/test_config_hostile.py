@@ -173,3 +173,17 @@ def test_output_folder_not_writable(tmp_path):
         assert_one_line_error(proc, "not writable")
     finally:
         ro.chmod(0o700)
+
+
+def test_a_quantity_read_before_is_still_checked_against_each_fields_unit_and_bounds():
+    """Configurations read their quantities through a cache of the process (``config._read_quantity``):
+    text read for one field is still checked against another field's unit and bounds, and the error
+    names that field."""
+    from labkit.config import ConfigError, RunConfig
+
+    assert RunConfig.from_dict({"cell": {"port_spacing": "5 in"}}).si("cell", "port_spacing") == pytest.approx(0.127)
+    with pytest.raises(ConfigError, match=r"stages\.conditioning_below = '5 in' is not"):
+        RunConfig.from_dict({"stages": {"conditioning_below": "5 in"}})
+    assert RunConfig.from_dict({"qc": {"hold_duration_tolerance": "-1 h"}}).si("qc", "hold_duration_tolerance") == -3600
+    with pytest.raises(ConfigError, match=r"averaging\.skip_start = '-1 h' must be at least 0 h"):
+        RunConfig.from_dict({"averaging": {"skip_start": "-1 h"}})
