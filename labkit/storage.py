@@ -149,8 +149,9 @@ class _EarlyDigest:
 _EARLY: dict[tuple, _EarlyDigest] = {}
 
 
-def digest_in_background(path) -> bool:
-    """Begin taking the sha256 of the regular file at ``path`` in a thread; True when begun.
+def digest_in_background(path) -> tuple | None:
+    """Begin taking the sha256 of the regular file at ``path`` in a thread; the file's identity when begun
+    (for :func:`forget_early_digest`), else None.
 
     For a command that knows its input before its slow imports (``labkit process``): a reader that
     opens the same file later takes the digest with :func:`early_digest` instead of hashing the
@@ -160,18 +161,25 @@ def digest_in_background(path) -> bool:
     try:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except (OSError, ValueError):
-        return False
+        return None
     try:
         if not stat.S_ISREG(os.fstat(fd).st_mode):
             os.close(fd)
-            return False
+            return None
         os.set_blocking(fd, True)
         early = _EarlyDigest(fd)
     except OSError:
         os.close(fd)
-        return False
+        return None
     _EARLY[early.identity] = early
-    return True
+    return early.identity
+
+
+def forget_early_digest(identity) -> None:
+    """Drop the digest :func:`digest_in_background` began (``identity``, its answer) if no reader took it:
+    the command ended before reading. None: nothing was begun."""
+    if identity is not None:
+        _EARLY.pop(identity, None)
 
 
 def early_digest(st) -> _EarlyDigest | None:

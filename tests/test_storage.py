@@ -42,6 +42,7 @@ def test_a_digest_begun_before_the_read_is_the_logs_and_is_used_once(tmp_path):
     from labkit.io import read_log
 
     log = _log(tmp_path / "run.tsv")
+    storage._EARLY.clear()  # the digests earlier tests of this process began and never read
     assert storage.digest_in_background(log)
     assert len(storage._EARLY) == 1
     _, meta = read_log(log)
@@ -72,3 +73,15 @@ def test_an_early_digest_that_failed_is_taken_again_from_the_open_file(tmp_path,
     monkeypatch.setattr(storage._EarlyDigest, "result", lambda self: None)  # the file changed while hashed
     _, meta = read_log(log)
     assert meta["sha256"] == hashlib.sha256(log.read_bytes()).hexdigest()
+
+
+def test_a_process_run_that_ends_before_reading_leaves_no_early_digest(tmp_path, cli):
+    """``labkit process`` begins the log's digest first; a run refused before the read (here: a bad
+    option) drops it, so main() run again in the same process starts clean."""
+    import labkit.storage as storage
+
+    log = _log(tmp_path / "run.tsv")
+    storage._EARLY.clear()
+    done = cli("process", str(log), "--max-decompressed-mb", "0", "--out", str(tmp_path / "out"))
+    assert done.returncode == 2 and "--max-decompressed-mb" in done.stderr
+    assert storage._EARLY == {}

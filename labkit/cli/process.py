@@ -94,14 +94,22 @@ def _print_result(args, result, out, units) -> None:
 
 def run_process(args) -> int:
     """``labkit process``: reduce one log to records.nc, stages.csv and qc.json and print the stage table."""
-    import warnings
-
     from labkit.cli._allocator import tune_for_log
 
     tune_for_log(args.log)  # first: numpy reads its huge-page switch when it is imported
-    from labkit.storage import digest_in_background
+    from labkit.storage import digest_in_background, forget_early_digest
 
-    digest_in_background(args.log)  # the log's sha256, taken while the reader's libraries are imported
+    begun = digest_in_background(args.log)  # the log's sha256, taken while the reader's libraries are imported
+    try:
+        return _process(args)
+    finally:  # a run that ended before its read leaves no digest behind (main() may run again in this process)
+        forget_early_digest(begun)
+
+
+def _process(args) -> int:
+    """:func:`run_process` once the log's digest is begun."""
+    import warnings
+
     if args.max_decompressed_mb is not None and not args.max_decompressed_mb > 0:  # checked before anything is read
         from labkit.errors import IngestError
 
