@@ -6,6 +6,7 @@ The kernel is this process's own (``lbm._kernel``: generated, or read from the s
 once a process), handed out by a stand-in for ``lbm._generate_kernel`` that counts its calls."""
 import importlib.util
 import pickle
+import sys
 
 import pytest
 
@@ -116,13 +117,17 @@ FLAG_LINES = [
 
 @pytest.mark.parametrize("line", FLAG_LINES + [lbm._cpu_identity() or "fpu"])
 def test_the_simd_target_read_from_the_flags_is_the_one_pystencils_probe_gives(line, monkeypatch):
-    """``_vector_target`` reads the flags line instead of running py-cpuinfo (~2 s in a subprocess):
-    pystencils' own probe, handed the same flags, chooses the same instruction set."""
-    cpuinfo = pytest.importorskip("cpuinfo")
+    """``_vector_target`` reads the flags line instead of running py-cpuinfo (~2 s in a subprocess, and
+    not installed with labkit: without it pystencils' probe finds no SIMD at all): pystencils' own
+    probe, handed the same flags, chooses the same instruction set."""
+    import types
+
     import pystencils.codegen.target as targets
 
     monkeypatch.setattr("platform.machine", lambda: "x86_64")
-    monkeypatch.setattr(cpuinfo, "get_cpu_info", lambda: {"flags": line.split()})
+    # pystencils imports py-cpuinfo's get_cpu_info when it probes: a stand-in answering these flags
+    # (py-cpuinfo itself is optional, and absent from a plain install of labkit[porescale])
+    monkeypatch.setitem(sys.modules, "cpuinfo", types.SimpleNamespace(get_cpu_info=lambda: {"flags": line.split()}))
     targets._available_vector_targets.cache_clear()
     try:
         probed = targets.Target.available_vector_cpu_targets()
