@@ -69,7 +69,13 @@ def streamlit_server(data_dir, timeout=60.0, launcher=False, env=None, port=None
                 log.seek(0)
                 raise RuntimeError(f"streamlit did not start:\n{log.read().decode(errors='replace')[-3000:]}")
             time.sleep(0.3)
-        yield url
+        try:
+            yield url
+        except Exception:  # a failed step: what the server said goes with the failure
+            log.seek(0)
+            print(f"--- streamlit's output (the last 4,000 characters):\n"
+                  f"{log.read().decode(errors='replace')[-4000:]}", file=sys.stderr)
+            raise
     finally:
         proc.terminate()
         try:
@@ -99,9 +105,26 @@ def chromium(width=1400, height=1800, download_dir=None, extra_args=()):
     driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
     try:
         yield driver
+    except Exception:
+        _report_page(driver)
+        raise
     finally:
         driver.quit()
         shutil.rmtree(profile, ignore_errors=True)
+
+
+def _report_page(driver) -> None:
+    """What the browser showed when a step failed: its address, its text and a screenshot (in
+    :func:`screenshot_dir`, by default the temporary folder), written to stderr for pytest's report."""
+    from selenium.webdriver.common.by import By
+
+    try:
+        shot = screenshot_dir(Path(tempfile.gettempdir()) / "labkit-e2e-failures") / f"failure-{time.time_ns()}.png"
+        driver.save_screenshot(str(shot))
+        body = driver.find_element(By.TAG_NAME, "body").text
+        print(f"--- the page at {driver.current_url} (screenshot {shot}):\n{body[:4000]}", file=sys.stderr)
+    except Exception as exc:  # noqa: BLE001 - the test's own failure is the one to report
+        print(f"--- the page could not be read: {exc!r}", file=sys.stderr)
 
 
 def upload_and_open_explorer(driver, url, log_path, timeout=120):
@@ -118,7 +141,7 @@ def upload_and_open_explorer(driver, url, log_path, timeout=120):
 
     wait = WebDriverWait(driver, timeout)
     driver.get(url)
-    wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, LOG_PICKER))).send_keys(str(log_path))
+    pick_file(driver, LOG_PICKER, log_path, timeout)
     button = wait.until(EC.element_to_be_clickable((By.XPATH, "//button[.//p[text()='Process run']]")))
     t0 = time.perf_counter()
     button.click()
@@ -132,6 +155,21 @@ def upload_and_open_explorer(driver, url, log_path, timeout=120):
     wait.until(lambda d: len(d.find_elements(By.CSS_SELECTOR, ".js-plotly-plot .scatterlayer .trace")) >= 7)
     explorer_s = time.perf_counter() - t0
     return {"process_s": process_s, "explorer_s": explorer_s}
+
+
+def pick_file(driver, picker, path, timeout=180):
+    """Choose ``path`` in the file picker ``picker`` (:data:`LOG_PICKER` or :data:`CONFIG_PICKER`) and wait
+    until the picker lists it by name: one upload at a time, as a person makes them, so the page's reruns
+    see each file in turn."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support import expected_conditions as EC
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    wait = WebDriverWait(driver, timeout)
+    wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, picker))).send_keys(str(path))
+    widget = picker.split()[0]
+    wait.until(EC.presence_of_element_located((
+        By.CSS_SELECTOR, f"{widget} [data-testid='stFileChipName'][title={Path(path).name!r}]")))
 
 
 def open_view(driver, label, timeout=120):

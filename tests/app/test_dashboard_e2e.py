@@ -59,7 +59,7 @@ def test_bad_upload_shows_a_message_not_a_crash(tmp_path):
     with dd.streamlit_server(tmp_path / "data") as url, dd.chromium() as driver:
         driver.get(url)
         wait = WebDriverWait(driver, 180)
-        wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, dd.LOG_PICKER))).send_keys(str(bad))
+        dd.pick_file(driver, dd.LOG_PICKER, bad)
         wait.until(EC.presence_of_element_located((By.XPATH, "//*[contains(text(),'binary data, not a text log')]")))
         body = driver.find_element(By.TAG_NAME, "body").text
         assert "Traceback" not in body and "notalog.csv" in body
@@ -108,10 +108,10 @@ def test_table7_with_its_configuration_gives_the_cli_permeability(tmp_path):
     _, cli_out = process_file(log, config=load_config(cfg), out_dir=tmp_path / "cli")
     k_cli = pd.read_csv(cli_out / "stages.csv")["permeability_D"].tolist()
     with dd.streamlit_server(tmp_path / "data") as url, dd.chromium() as driver:
-        wait = WebDriverWait(driver, 90)
+        wait = WebDriverWait(driver, 180)
         driver.get(url)
-        wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, dd.CONFIG_PICKER))).send_keys(str(cfg))
-        wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, dd.LOG_PICKER))).send_keys(str(log))
+        dd.pick_file(driver, dd.CONFIG_PICKER, cfg)
+        dd.pick_file(driver, dd.LOG_PICKER, log)
         wait.until(EC.presence_of_element_located((By.XPATH, "//*[contains(text(), 'from table7_run.toml')]")))
         wait.until(EC.element_to_be_clickable((By.XPATH, "//button[.//p[text()='Process run']]"))).click()
         done = wait.until(EC.presence_of_element_located((By.XPATH, "//*[contains(text(),'Processed ')]"))).text

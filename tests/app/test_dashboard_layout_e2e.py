@@ -57,8 +57,8 @@ def open_table7_explorer(driver, url):
 
     wait = WebDriverWait(driver, 120)
     driver.get(url)
-    wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, dd.CONFIG_PICKER))).send_keys(str(CFG))
-    wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, dd.LOG_PICKER))).send_keys(str(LOG))
+    dd.pick_file(driver, dd.CONFIG_PICKER, CFG)
+    dd.pick_file(driver, dd.LOG_PICKER, LOG)
     wait.until(EC.presence_of_element_located((By.XPATH, "//*[contains(text(), 'from table7_run.toml')]")))
     wait.until(EC.element_to_be_clickable((By.XPATH, "//button[.//p[text()='Process run']]"))).click()
     wait.until(EC.presence_of_element_located((By.XPATH, "//*[contains(text(),'Processed ')]")))
@@ -135,8 +135,8 @@ def test_a_german_header_log_and_its_column_map_give_the_clis_stages(tmp_path):
     with dd.streamlit_server(tmp_path / "data") as url, dd.chromium(width=1280, height=900) as driver:
         wait = WebDriverWait(driver, 120)
         driver.get(url)
-        wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, dd.CONFIG_PICKER))).send_keys(str(CFG))
-        wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, dd.LOG_PICKER))).send_keys(str(log))
+        dd.pick_file(driver, dd.CONFIG_PICKER, CFG)
+        dd.pick_file(driver, dd.LOG_PICKER, log)
         missing = dd.wait_for_text(driver, "Not yet mapped")
         assert "the pack width" in missing.text and "extra_" not in missing.text
         assert not wait.until(EC.presence_of_element_located((By.XPATH, process))).is_enabled()
