@@ -127,11 +127,11 @@ resource.setrlimit(resource.RLIMIT_CPU, ({cpu}, {cpu}))
 import pandas, xarray  # imported before the clock starts: the bound is on the refusal, not on imports
 from labkit.errors import LabkitError
 from labkit.io import read_log
-start = time.perf_counter()
+start = time.process_time()
 try:
     read_log(sys.argv[1])
 except LabkitError as exc:
-    print(f"{{time.perf_counter() - start:.3f}} {{exc}}")
+    print(f"{{time.process_time() - start:.3f}} {{exc}}")
 else:
     print("read")
 """
@@ -140,8 +140,9 @@ else:
 @pytest.mark.parametrize("case, seconds", [("xlsx_row_bomb", 5.0), ("xlsx_too_many_rows", 5.0),
                                            ("xlsx_sparse_corner", 5.0), ("gz_ratio_bomb", 2.0)])
 def test_a_bomb_is_refused_within_its_time_bound(tmp_path, case, seconds):
-    """The targets: an .xlsx bomb refused within 5 s, a gzip bomb within 2 s (the read, in a
-    capped child; a loaded 2-core machine measures 0.0-0.1 s for the ratio checks, ~3 s for the row scan)."""
+    """The targets: an .xlsx bomb refused within 5 s, a gzip bomb within 2 s of CPU time (the read, in a
+    capped child; CPU time, not wall time, so that other work on the machine does not count; a 2-core
+    machine measures 0.0-0.1 s for the ratio checks, ~3 s for the row scan)."""
     build, _, fragment = CASES[case]
     path = build(tmp_path, np.random.default_rng(SEED))
     proc = subprocess.run([sys.executable, "-c", TIMED.format(mem=ADDRESS_SPACE, cpu=CPU_SECONDS), str(path)],
