@@ -187,13 +187,15 @@ def _final_records(ds, segments, config, stage, meta, records_writer):
     return done, flags
 
 
-def _stage_table_and_flags(ds, segments, config, ctx, stage, meta, records_writer, executor):
-    """The stage table and the record checks: one after the other, or the checks in ``executor``
-    while this thread summarises the holds.  Returns ``(stages, findings, RecordChecks, qc_flags)``."""
-    if executor is None:
+def _stage_table_and_flags(ds, segments, config, ctx, stage, meta, records_writer, executor, checks_executor=None):
+    """The stage table and the record checks: one after the other, or the checks in ``checks_executor``
+    (default ``executor``) while this thread summarises the holds (those after the first through
+    ``executor``, when given).  Returns ``(stages, findings, RecordChecks, qc_flags)``."""
+    checks_executor = checks_executor if checks_executor is not None else executor
+    if checks_executor is None:
         done, flags = _final_records(ds, segments, config, stage, meta, records_writer)
         return (*summarise_stages(ds, segments, config, ctx), done, flags)
-    pending = executor.submit(_final_records, ds, segments, config, stage, meta, records_writer)
+    pending = checks_executor.submit(_final_records, ds, segments, config, stage, meta, records_writer)
     try:
         stages, findings = summarise_stages(ds, segments, config, ctx, executor=executor)
     except BaseException:
@@ -204,7 +206,8 @@ def _stage_table_and_flags(ds, segments, config, ctx, stage, meta, records_write
 
 
 def reduce_run(ds, metadata, config, *, viscosity_method=None, salinity=None, outputs=("records", "stages", "qc"),
-               records_writer: RecordsWriter | None = None, executor: Executor | None = None):
+               records_writer: RecordsWriter | None = None, executor: Executor | None = None,
+               checks_executor: Executor | None = None):
     """The whole chain: records -> stages -> QC, computing only what ``outputs`` need.
 
     Parameters
@@ -227,10 +230,14 @@ def reduce_run(ds, metadata, config, *, viscosity_method=None, salinity=None, ou
         is reduced.  Not called for ``"stage_boundaries"``.  Finishing or aborting the write is
         the caller's (see :class:`RecordsWriter`).
     executor : concurrent.futures.Executor, optional
-        Summarises the holds after the first (:func:`labkit.reduction.summary.summarise_stages`);
+        Summarises the holds after the first (:func:`labkit.reduction.summary.summarise_stages`)
+        and, unless ``checks_executor`` is given, runs the record checks (``qc_flags``) meanwhile;
         it must run its calls in this process (a thread pool).  None (the default) summarises
         them one after another in this thread.  The stage table and qc.json are
         the same either way.
+    checks_executor : concurrent.futures.Executor, optional
+        Runs the record checks while this thread summarises the holds (one thread is enough);
+        None (the default): ``executor``, else this thread first.  The outputs are the same.
 
     Returns
     -------
@@ -261,7 +268,7 @@ def reduce_run(ds, metadata, config, *, viscosity_method=None, salinity=None, ou
                             {"long_name": "stage (hold) of the record, as stages.csv numbers them; 0 off a hold"})
 
     stages, findings, done, flags = _stage_table_and_flags(ds, segments, config, ctx, stage, meta, records_writer,
-                                                           executor)
+                                                           executor, checks_executor)
     checks, qc_findings, _ = stage_checks(done, stages)
     findings = _stage_findings(ds, segments, config) + findings + qc_findings
     findings += [finding("note", "info", None, note) for note in ctx["notes"]]

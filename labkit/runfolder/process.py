@@ -25,7 +25,8 @@ from labkit.storage import FolderLock
 from labkit.io import BackgroundNetcdf, load_column_map, parse_header_cell
 from labkit import errors as _args
 
-__all__ = ["process_file", "no_permeability_reason", "summary_executor", "THREADED_SUMMARY_MIN_RECORDS"]
+__all__ = ["process_file", "no_permeability_reason", "summary_executor", "record_checks_executor",
+           "THREADED_SUMMARY_MIN_RECORDS"]
 
 #: logs of at least this many records have their holds summarised in a thread pool
 #: (:func:`summary_executor`; numpy releases the GIL in the window statistics)
@@ -38,11 +39,12 @@ def summary_executor(n_records: int):
     """A thread pool for :func:`labkit.reduction.reduce_run`'s hold summaries and record checks when
     a log of ``n_records`` records is large enough (:data:`THREADED_SUMMARY_MIN_RECORDS`) and the
     machine has two cores to spare for it beside the one that writes and hashes records.nc, else
-    None (all of it in the calling thread).  Shut it down after use.
+    None (the holds in the calling thread; the record checks beside them, :func:`record_checks_executor`).
+    Shut it down after use.
 
-    On two cores the pool does not pay: the records.nc thread has the second core, and glibc gives
-    every other thread its own arena, whose blocks of a log's length are mapped afresh each time
-    (their page faults cost more CPU than the threads save; benchmarks/RESULTS.md)."""
+    On two cores a pool for the holds does not pay: the records.nc thread has the second core, and
+    glibc gives every other thread its own arena, whose blocks of a log's length are mapped afresh
+    each time (their page faults cost more CPU than the threads save; benchmarks/RESULTS.md)."""
     import os
     from concurrent.futures import ThreadPoolExecutor
 
@@ -50,6 +52,23 @@ def summary_executor(n_records: int):
     if n_records < THREADED_SUMMARY_MIN_RECORDS or workers < 2:
         return None
     return ThreadPoolExecutor(workers, thread_name_prefix="labkit-stages")
+
+
+def record_checks_executor(n_records: int, summaries):
+    """A one-thread pool for :func:`labkit.reduction.reduce_run`'s record checks where
+    :func:`summary_executor` gave none (``summaries`` is None) to a log of at least
+    :data:`THREADED_SUMMARY_MIN_RECORDS` records on a machine of two or more cores, else None.
+    Shut it down after use.
+
+    The checks then run beside the hold summaries in the calling thread: the records.nc thread
+    has finished its share before the summaries do (at 9M records on two cores, 3.6 s of its CPU
+    against the calling thread's 4.3 s), so the checks fill the gap (benchmarks/RESULTS.md)."""
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
+    if summaries is not None or n_records < THREADED_SUMMARY_MIN_RECORDS or (os.cpu_count() or 1) < 2:
+        return None
+    return ThreadPoolExecutor(1, thread_name_prefix="labkit-checks")
 
 
 def _column_map_use(column_map, meta, label):
@@ -171,8 +190,10 @@ def _reduce(ds, meta, config, out, compress, log_path, progress):
     progress("reducing")
     records_writer = _RecordsWriter(out, compress, meta, config) if write else None
     executor = summary_executor(ds.sizes["time"])
+    checks = record_checks_executor(ds.sizes["time"], executor)
     try:
-        result = reduce_run(ds, meta, config, records_writer=records_writer, executor=executor)
+        result = reduce_run(ds, meta, config, records_writer=records_writer, executor=executor,
+                            checks_executor=checks)
     except LabkitError as exc:  # a reduction error names the log it comes from
         if records_writer is not None:
             records_writer.abort()
@@ -184,8 +205,9 @@ def _reduce(ds, meta, config, out, compress, log_path, progress):
             records_writer.abort()
         raise
     finally:
-        if executor is not None:
-            executor.shutdown(cancel_futures=True)
+        for pool in (executor, checks):
+            if pool is not None:
+                pool.shutdown(cancel_futures=True)
     result.metadata.update(labkit_version=LABKIT_VERSION, config=config.to_dict(), config_hash=config.hash(),
                            config_source=config.source)
     if not write:

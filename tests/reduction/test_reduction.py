@@ -322,28 +322,70 @@ def test_holds_summarised_in_threads_give_the_serial_tables(sample_dir, log, con
     assert [s["stage"] for s in threaded.qc["forchheimer"]] == list(range(1, len(threaded.stages) + 1))
 
 
+@pytest.mark.parametrize("log,config", [("synthetic_run.tsv.gz", "synthetic_run.toml"),
+                                        ("multirate_holds.tsv", "multirate_holds.toml")])
+def test_record_checks_in_their_own_thread_give_the_serial_outputs(sample_dir, log, config, tmp_path):
+    """The record checks in a one-thread pool (reduce_run's ``checks_executor``) while the holds are
+    summarised in the calling thread: the pool gets the checks alone, and the records (qc_flags
+    included), the stage table and qc.json are those of the serial run, as is records.nc."""
+    import json
+    from concurrent.futures import ThreadPoolExecutor
+
+    from labkit.io import BackgroundNetcdf
+
+    calls = []
+
+    class CountingPool(ThreadPoolExecutor):
+        def submit(self, fn, *args, **kwargs):
+            calls.append(fn.__name__)
+            return super().submit(fn, *args, **kwargs)
+
+    cfg = load_config(sample_dir / config)
+    files = {}
+    for name, pool in (("threaded", CountingPool(1)), ("serial", None)):
+        writer = BackgroundNetcdf(tmp_path / f"{name}.nc")
+        ds, meta = read_log(sample_dir / log)
+        try:
+            files[name] = reduction.reduce_run(ds, meta, cfg, records_writer=writer, checks_executor=pool)
+        finally:
+            if pool is not None:
+                pool.shutdown()
+        writer.finish(files[name].records)
+    threaded, serial = files["threaded"], files["serial"]
+    assert calls == ["_final_records"]
+    assert threaded.stages.equals(serial.stages)
+    assert json.dumps(threaded.qc, default=str) == json.dumps(serial.qc, default=str)
+    assert threaded.records.identical(serial.records)
+    assert (tmp_path / "threaded.nc").read_bytes() == (tmp_path / "serial.nc").read_bytes()
+
+
 def test_process_file_summarises_the_holds_of_a_large_log_in_a_thread_pool(sample_dir, monkeypatch):
     """``process_file`` hands reduce_run a thread pool for logs of at least
-    THREADED_SUMMARY_MIN_RECORDS records on a machine of three or more cores, else none (on two
-    cores the second is the records.nc writer's)."""
+    THREADED_SUMMARY_MIN_RECORDS records on a machine of three or more cores; on two cores (the
+    second is the records.nc writer's) a one-thread pool for the record checks alone; for smaller
+    logs none."""
     from concurrent.futures import ThreadPoolExecutor
 
     import labkit.runfolder.process as process
 
     real, handed = reduction.reduce_run, []
 
-    def spy(*args, executor=None, **kwargs):
-        handed.append(executor)
-        return real(*args, executor=executor, **kwargs)
+    def spy(*args, executor=None, checks_executor=None, **kwargs):
+        handed.append((executor, checks_executor))
+        return real(*args, executor=executor, checks_executor=checks_executor, **kwargs)
 
     monkeypatch.setattr(reduction, "reduce_run", spy)
     log, config = sample_dir / "multirate_holds.tsv", sample_dir / "multirate_holds.toml"
-    for cores, threshold in ((4, 10**12), (4, 0), (2, 0)):
+    for cores, threshold in ((4, 10**12), (4, 0), (2, 0), (2, 10**12), (1, 0)):
         monkeypatch.setattr("os.cpu_count", lambda n=cores: n)
         monkeypatch.setattr(process, "THREADED_SUMMARY_MIN_RECORDS", threshold)
         process_file(log, config=config, write=False)
-    assert handed[0] is None and isinstance(handed[1], ThreadPoolExecutor) and handed[2] is None
-    assert handed[1]._shutdown  # shut down once the run is reduced
+    assert handed[0] == (None, None) and handed[3] == (None, None) and handed[4] == (None, None)
+    holds, checks = handed[1]
+    assert isinstance(holds, ThreadPoolExecutor) and checks is None and holds._shutdown
+    holds, checks = handed[2]
+    assert holds is None and isinstance(checks, ThreadPoolExecutor) and checks._max_workers == 1
+    assert checks._shutdown  # shut down once the run is reduced
 
 
 @pytest.mark.parametrize("n", [2, 3, 7, 1001, 65_537])
