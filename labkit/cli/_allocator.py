@@ -70,16 +70,46 @@ def free_huge_page_bytes(buddyinfo: str) -> int:
     return total
 
 
-def skip_huge_pages(need_bytes: int | None = None) -> bool:
+def huge_blocks_reported(sys_root: str = "/sys") -> bool:
+    """True when the kernel hands free blocks of a huge page's size back to the hypervisor (free page
+    reporting, ``page_reporting_order`` at most :data:`HUGE_PAGE_ORDER`, with a virtio-balloon device
+    bound, or a count of reported memory above 0 where the kernel gives one).
+
+    Such a block, once reported, is faulted in again from the host page by page when it is used: so
+    a fresh huge page costs more than the 4 KiB pages of the lower orders, which are never reported
+    (benchmarks/RESULTS.md)."""
+    params = os.path.join(sys_root, "module", "page_reporting", "parameters")
+    try:
+        with open(os.path.join(params, "page_reporting_order"), encoding="ascii") as fh:
+            order = int(fh.read())
+    except (OSError, ValueError):
+        return False
+    if order > HUGE_PAGE_ORDER:
+        return False
+    try:
+        with open(os.path.join(params, "reported_kib"), encoding="ascii") as fh:
+            return int(fh.read()) > 0
+    except (OSError, ValueError):
+        pass
+    try:
+        bound = os.listdir(os.path.join(sys_root, "bus", "virtio", "drivers", "virtio_balloon"))
+    except OSError:
+        return False
+    return any(name.startswith("virtio") for name in bound)
+
+
+def skip_huge_pages(need_bytes: int | None = None, sys_root: str = "/sys") -> bool:
     """Stop numpy asking for transparent huge pages (``madvise``) for its large arrays when the kernel
     has too few free ones; True when done.
 
     Where the kernel compacts memory on such a request (``defrag`` = ``madvise``, the Debian and
     Ubuntu default) and finds no free huge page, every fresh large array waits for the compaction;
-    where free huge pages are plenty, they make fresh memory cheaper than 4 KiB pages
-    (benchmarks/RESULTS.md).  So numpy keeps its default when ``/proc/buddyinfo`` shows at least
-    ``need_bytes`` free in blocks of a huge page (:func:`free_huge_page_bytes`), and is switched off
-    otherwise, or when that cannot be read, or ``need_bytes`` is None.  Done through numpy's documented
+    where free huge pages are plenty, they make fresh memory cheaper than 4 KiB pages, unless the
+    kernel reports free blocks of that size to the hypervisor (:func:`huge_blocks_reported`: then
+    they are the slower; benchmarks/RESULTS.md).  So numpy keeps its default when ``/proc/buddyinfo``
+    shows at least ``need_bytes`` free in blocks of a huge page (:func:`free_huge_page_bytes`) and
+    those blocks are not reported, and is switched off otherwise, or when buddyinfo cannot be read,
+    or ``need_bytes`` is None.  Done through numpy's documented
     switch, the environment variable ``NUMPY_MADVISE_HUGEPAGE=0``, which numpy reads once, when it is
     imported: so only before numpy is imported (``labkit process`` calls this first) and inherited by
     child processes.  Not done when the user set ``NUMPY_MADVISE_HUGEPAGE``, or with ``LABKIT_TUNE_MALLOC=0``.
@@ -88,7 +118,7 @@ def skip_huge_pages(need_bytes: int | None = None) -> bool:
         return False
     if "numpy" in sys.modules:  # numpy has read the variable already
         return False
-    if need_bytes is not None:
+    if need_bytes is not None and not huge_blocks_reported(sys_root):
         try:
             with open("/proc/buddyinfo", encoding="ascii") as fh:
                 free = free_huge_page_bytes(fh.read())

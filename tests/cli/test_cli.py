@@ -309,7 +309,56 @@ def test_a_large_log_stops_numpy_asking_for_huge_pages_only_where_too_few_are_fr
     assert run(10**18, LABKIT_TUNE_MALLOC="0") == "True"
     assert run(10**18, first="import numpy; ") == "True"  # numpy imported first: its switch is read already
     if os.path.exists("/proc/buddyinfo"):
-        assert run(0) == "True"  # enough free: numpy's default stays
+        from labkit.cli._allocator import huge_blocks_reported
+
+        # enough free: numpy's default stays, unless this machine's free huge blocks go back to its host
+        assert run(0) == ("False" if huge_blocks_reported() else "True")
+        assert run(0, first="import labkit.cli._allocator as a; a.huge_blocks_reported = lambda root: False; "
+                   ) == "True"
+        assert run(0, first="import labkit.cli._allocator as a; a.huge_blocks_reported = lambda root: True; "
+                   ) == "False"
+
+
+def _sys_tree(root, order=None, reported_kib=None, balloon=False):
+    """A stand-in ``/sys`` with the page-reporting module's parameters and a virtio-balloon driver."""
+    params = root / "module" / "page_reporting" / "parameters"
+    params.mkdir(parents=True)
+    if order is not None:
+        (params / "page_reporting_order").write_text(f"{order}\n")
+    if reported_kib is not None:
+        (params / "reported_kib").write_text(f"{reported_kib}\n")
+    driver = root / "bus" / "virtio" / "drivers" / "virtio_balloon"
+    driver.mkdir(parents=True)
+    (driver / "uevent").write_text("")
+    if balloon:
+        (driver / "virtio0").symlink_to(root)
+    return str(root)
+
+
+@pytest.mark.parametrize("order, reported_kib, balloon, expected", [
+    (None, None, True, False),   # no free page reporting in this kernel
+    (10, 5, True, False),        # reports only blocks larger than a huge page
+    (9, 1_065_591_564, False, True),  # the kernel's own count says it has reported
+    (9, 0, True, False),         # the count says nothing was reported
+    (9, None, True, True),       # no count: a balloon device is there to take them
+    (9, None, False, False),     # no count, no balloon device: nothing takes them
+    (5, None, True, True),
+])
+def test_free_huge_blocks_handed_to_the_hypervisor_are_read_from_sys(tmp_path, order, reported_kib, balloon,
+                                                                     expected):
+    from labkit.cli._allocator import huge_blocks_reported
+
+    assert huge_blocks_reported(_sys_tree(tmp_path, order, reported_kib, balloon)) is expected
+
+
+def test_a_broken_sys_tree_means_no_reporting(tmp_path):
+    from labkit.cli._allocator import huge_blocks_reported
+
+    assert huge_blocks_reported(str(tmp_path / "absent")) is False
+    params = tmp_path / "module" / "page_reporting" / "parameters"
+    params.mkdir(parents=True)
+    (params / "page_reporting_order").write_text("nine\n")
+    assert huge_blocks_reported(str(tmp_path)) is False
 
 
 def test_free_huge_page_memory_is_read_from_buddyinfo():
