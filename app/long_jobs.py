@@ -3,12 +3,14 @@ with a progress bar that names the closure stresses done, the time taken and the
 a Cancel button; cancelled when the session ends.
 
 A session ends for a job when Streamlit has stopped listing the session as active (the browser tab was
-closed or lost its connection) for :data:`labkit.workflows.jobs.DEFAULT_TIMEOUT` seconds, when the
+closed or lost its connection) for :func:`owner_timeout` seconds (``LABKIT_JOB_OWNER_TIMEOUT``, default
+:data:`labkit.workflows.jobs.DEFAULT_TIMEOUT`), when the
 session's state is dropped (a finalizer on an object kept in it), or when the server stops (atexit;
 and the worker stops itself without the server's heartbeat).
 """
 from __future__ import annotations
 
+import os
 import weakref
 
 import streamlit as st
@@ -19,6 +21,16 @@ _KEY = "long_jobs"
 #: seconds between redraws of a running job's progress bar. A redraw costs the server ~0.13 s of CPU
 #: and the browser some more; every second, the two took ~25 % of a core from a two-core computation.
 REFRESH_SECONDS = 2.0
+
+
+def owner_timeout() -> float:
+    """Seconds a job outlives its session's connection (``LABKIT_JOB_OWNER_TIMEOUT``, a positive number of
+    seconds; default and for any other value :data:`labkit.workflows.jobs.DEFAULT_TIMEOUT`)."""
+    try:
+        seconds = float(os.environ.get("LABKIT_JOB_OWNER_TIMEOUT", jobs.DEFAULT_TIMEOUT))
+    except ValueError:
+        return jobs.DEFAULT_TIMEOUT
+    return seconds if 0 < seconds < float("inf") else jobs.DEFAULT_TIMEOUT
 
 
 def duration(seconds: float) -> str:
@@ -72,7 +84,7 @@ def start(name: str, kind: str, settings, *, estimate=None, label="", **kwargs):
     """Start a job called ``name`` for ``settings`` (any earlier job of that name is cancelled and removed)."""
     forget(name)
     job = jobs.start(kind, predicted_seconds=None if estimate is None else estimate.seconds,
-                     owner_alive=_owner_alive(), label=label, **kwargs)
+                     owner_alive=_owner_alive(), timeout=owner_timeout(), label=label, **kwargs)
     job.expected_steps = None if estimate is None else estimate.steps
     _entries()[name] = {"job": job, "settings": settings, "estimate": estimate}
     return job

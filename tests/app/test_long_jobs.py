@@ -95,8 +95,10 @@ def cancel_and_check_idle(page, job):
     assert job.status() == "cancelled" and page.button(key="dem_compute")  # Compute is offered again
 
 
-def test_an_lbm_job_shows_its_predicted_time_and_progress_and_cancel_leaves_the_server_idle(page):
+def test_an_lbm_job_shows_its_predicted_time_and_progress_and_cancel_leaves_the_server_idle(page, monkeypatch):
+    monkeypatch.setenv("LABKIT_JOB_OWNER_TIMEOUT", "7")  # how long a job outlives its session's connection
     job = lbm_job(page)
+    assert job.timeout == 7.0
     text = progress_text(page)
     assert text.startswith(("0/5 closure stresses done: reading the input", "1/5 closure stresses done")), text
     assert " predicted" in text and "of about " in text, text
@@ -143,6 +145,21 @@ def test_a_job_is_cancelled_when_its_session_state_is_dropped(monkeypatch):
     gc.collect()
     assert gone(job.pid) and job.status() == "cancelled" and "session ended" in job.error
     job.discard()
+
+
+@pytest.mark.parametrize("value, seconds", [(None, jobs.DEFAULT_TIMEOUT), ("5", 5.0), ("0.5", 0.5),
+                                            ("0", jobs.DEFAULT_TIMEOUT), ("-3", jobs.DEFAULT_TIMEOUT),
+                                            ("inf", jobs.DEFAULT_TIMEOUT), ("nan", jobs.DEFAULT_TIMEOUT),
+                                            ("five", jobs.DEFAULT_TIMEOUT)])
+def test_the_owner_timeout_is_read_from_the_environment(value, seconds, monkeypatch):
+    monkeypatch.syspath_prepend(str(APP.parent))
+    import long_jobs
+
+    if value is None:
+        monkeypatch.delenv("LABKIT_JOB_OWNER_TIMEOUT", raising=False)
+    else:
+        monkeypatch.setenv("LABKIT_JOB_OWNER_TIMEOUT", value)
+    assert long_jobs.owner_timeout() == seconds
 
 
 @pytest.mark.parametrize("seconds, words", [(5, "5 s"), (89, "89 s"), (95, "2 min"), (3 * 60 + 20, "3 min"),

@@ -74,7 +74,8 @@ def test_cancel_and_a_closed_tab_stop_the_lbm_job(tmp_path):
     from selenium.webdriver.support.ui import WebDriverWait
 
     shots = dd.screenshot_dir(tmp_path)
-    with dd.streamlit_server(tmp_path / "data") as url:
+    # a job outlives its closed tab by LABKIT_JOB_OWNER_TIMEOUT (20 s by default; 5 s here)
+    with dd.streamlit_server(tmp_path / "data", env={"LABKIT_JOB_OWNER_TIMEOUT": "5"}) as url:
         with dd.chromium(width=1280, height=900) as driver:
             pid = start_lbm(driver, url)
             body = driver.find_element(By.TAG_NAME, "body").text
@@ -90,5 +91,5 @@ def test_cancel_and_a_closed_tab_stop_the_lbm_job(tmp_path):
             pid = start_lbm(driver, url)
         # the browser has gone: the session is no longer active, the server stops the job
         t0 = time.monotonic()
-        assert until(lambda: pid not in workers(), 60), "the job outlived its closed browser tab by 60 s"
+        assert until(lambda: pid not in workers(), 45), "the job outlived its closed browser tab by 45 s"
         print(f"worker gone {time.monotonic() - t0:.1f} s after the browser closed")

@@ -3,7 +3,9 @@ a memory limit (``resource.setrlimit``), so that a bomb can never put the test m
 
 Each case must end with exit code 2, exactly one line on stderr (``labkit: error: ...`` naming
 what was wrong), no traceback, no output folder, and within generous time and memory bounds
-(safety nets, not benchmarks: a hang or a blow-up fails, a slow machine does not).
+(safety nets, not benchmarks: a hang or a blow-up fails, a slow machine does not).  Logs and run
+folders that read but must say something (no permeability, a thousands separator, a byte order
+mark, a broken stages.csv) are small and run in this interpreter (:func:`labkit_says`).
 """
 import os
 from pathlib import Path
@@ -17,7 +19,7 @@ import pytest
 
 from ingest_corpus import CASES, HEADER, log_text, rows
 
-# every case is a memory-capped child interpreter (a few seconds each)
+# most cases are a memory-capped child interpreter (a few seconds each)
 pytestmark = pytest.mark.slow
 
 SEED = 16
@@ -57,6 +59,14 @@ def rss_mb_of(args):
     finally:
         os.unlink(peak_file)
     return proc.returncode, err.decode("utf-8", "replace"), peak_kb / 1024
+
+
+def labkit_says(args):
+    """``(exit code, stderr)`` of ``labkit ARGS`` run in this interpreter, for small inputs that read."""
+    from cli_runner import run_in_process
+
+    proc = run_in_process(*args)
+    return proc.returncode, proc.stderr
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -105,7 +115,7 @@ def test_thousands_separator_in_a_psi_column_is_a_warning_naming_the_column(tmp_
         lines.append("\t".join(cells))
     path = tmp_path / "thousands.tsv"
     path.write_text("# SYNTHETIC\n" + HEADER + "\n" + "\n".join(lines) + "\n")
-    rc, err, _ = rss_mb_of(["process", path, "--out", tmp_path / "o", "--quiet", "--viscosity", "mccain"])
+    rc, err = labkit_says(["process", path, "--out", tmp_path / "o", "--quiet", "--viscosity", "mccain"])
     assert re.search(r"column 'Pc \[psi\]': values such as '2\.40\d' look written with a thousands separator", err)
     assert "column 'Pp [psi]'" not in err
 
@@ -113,7 +123,7 @@ def test_thousands_separator_in_a_psi_column_is_a_warning_naming_the_column(tmp_
 def test_decimal_point_file_with_ordinary_three_decimal_widths_gets_no_such_warning(tmp_path):
     path = tmp_path / "plain.tsv"
     path.write_text(log_text(np.random.default_rng(SEED), 300))
-    rc, err, _ = rss_mb_of(["process", path, "--out", tmp_path / "o", "--quiet", "--viscosity", "mccain"])
+    rc, err = labkit_says(["process", path, "--out", tmp_path / "o", "--quiet", "--viscosity", "mccain"])
     assert rc == 0, err
     assert "thousands separator" not in err
 
@@ -165,7 +175,7 @@ def test_utf16_with_a_bom_is_read_in_the_byte_order_it_names(tmp_path, bom, code
     path = tmp_path / "utf16.tsv"
     path.write_bytes(bom + log_text(np.random.default_rng(SEED), 300).encode(codec))
     out = tmp_path / "o"
-    rc, err, _ = rss_mb_of(["process", path, "--out", out, "--quiet", "--viscosity", "mccain"])
+    rc, err = labkit_says(["process", path, "--out", out, "--quiet", "--viscosity", "mccain"])
     assert rc == 0, err
     import json
 
@@ -181,7 +191,7 @@ def test_a_non_numeric_cell_of_stages_csv_names_file_line_and_column(tmp_path):
     (folder / "stages.csv").write_text(f"{header}\n1,test,2000,4.6,540,8200\n2,test,4000,4.4,abc,6100\n")
     for command in (["report", folder, "--out", tmp_path / "r"], ["validate", folder, "--against", "analytical",
                                                                  "--out", tmp_path / "v"]):
-        rc, err, _ = rss_mb_of(command)
+        rc, err = labkit_says(command)
         assert rc == 2, err
         assert err.strip().count("\n") == 0 and "Traceback" not in err
         assert "stages.csv, line 3, column 'permeability_D': not a number (found 'abc')" in err, err
@@ -191,7 +201,7 @@ def test_a_stages_row_of_another_field_count_names_its_line(tmp_path):
     folder = tmp_path / "run"
     folder.mkdir()
     (folder / "stages.csv").write_text("stage,closure_stress_psi,permeability_D\n1,2000,540\n2,4000,410,7\n")
-    rc, err, _ = rss_mb_of(["report", folder, "--out", tmp_path / "r"])
+    rc, err = labkit_says(["report", folder, "--out", tmp_path / "r"])
     assert rc == 2 and "stages.csv, line 3: 4 fields where the header has 3" in err, err
 
 
@@ -216,7 +226,7 @@ def _no_permeability_log(tmp_path, name, cell):
 ])
 def test_a_run_without_any_permeability_says_why_even_when_quiet(tmp_path, name, cell, reason):
     path = _no_permeability_log(tmp_path, name, cell)
-    rc, err, _ = rss_mb_of(["process", path, "--out", tmp_path / "o", "--quiet"])
+    rc, err = labkit_says(["process", path, "--out", tmp_path / "o", "--quiet"])
     warning = [line for line in err.splitlines() if "no stage has a permeability" in line]
     assert rc == 0 and len(warning) == 1, err
     assert warning[0].startswith(f"labkit: warning: {name}: no stage has a permeability: ") and reason in warning[0]
@@ -225,7 +235,7 @@ def test_a_run_without_any_permeability_says_why_even_when_quiet(tmp_path, name,
 
         findings = json.loads((tmp_path / "o" / "qc.json").read_text(encoding="utf-8"))["findings"]
         assert any("steam, not liquid brine" in f["message"] and "water boils at" in f["message"] for f in findings)
-    rc, err, _ = rss_mb_of(["process", path, "--out", tmp_path / "strict", "--quiet", "--strict"])
+    rc, err = labkit_says(["process", path, "--out", tmp_path / "strict", "--quiet", "--strict"])
     assert rc == 3, err
     assert (tmp_path / "strict" / "stages.csv").exists()  # the outputs are written all the same
 
@@ -250,7 +260,7 @@ def test_comma_thousands_without_decimals_name_the_likely_cause(tmp_path):
     path = tmp_path / "thousands.tsv"
     path.write_text("# SYNTHETIC\n" + HEADER.replace("[hh:mm:ss]", "[s]").replace("[mm]", "[um]") + "\n"
                     + "\n".join(lines) + "\n")
-    rc, err, _ = rss_mb_of(["process", path, "--out", tmp_path / "o", "--quiet", "--viscosity", "mccain"])
+    rc, err = labkit_says(["process", path, "--out", tmp_path / "o", "--quiet", "--viscosity", "mccain"])
     assert rc == 2 and len(err.strip().splitlines()) == 1, err
     assert "the net closure stress is negative in all 581 records" in err
     assert "likely cause: column 'Pc [psi]': values such as '2,400' look written with a thousands separator" in err
