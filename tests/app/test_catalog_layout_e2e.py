@@ -78,8 +78,16 @@ def data(tmp_path_factory):
     return root
 
 
+@pytest.fixture(scope="module")
+def server(data):
+    """One dashboard on the catalog for both window widths (each test has a browser and a session of its own;
+    neither changes the catalog)."""
+    with dd.streamlit_server(data) as url:
+        yield url
+
+
 @pytest.mark.parametrize("width", [1280, 1000])
-def test_the_catalog_tables_key_columns_are_inside_the_window(data, tmp_path, width):
+def test_the_catalog_tables_key_columns_are_inside_the_window(data, server, tmp_path, width):
     assert dd.browser_available()
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support import expected_conditions as EC
@@ -91,7 +99,8 @@ def test_the_catalog_tables_key_columns_are_inside_the_window(data, tmp_path, wi
     units = Units("field")
     stress, k, kw, w = (units.header(q) for q in ("closure_stress", "permeability", "conductivity", "width"))
     shots = dd.screenshot_dir(tmp_path / "screenshots")
-    with dd.streamlit_server(data) as url, dd.chromium(width=width, height=900) as driver:
+    url = server
+    with dd.chromium(width=width, height=900) as driver:
         wait = WebDriverWait(driver, 120)
         # a link to no run: said in words, no database path, no sample shown instead (on the landing page
         # and on the explorer's own address)
