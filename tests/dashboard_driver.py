@@ -165,11 +165,41 @@ def pick_file(driver, picker, path, timeout=180):
     from selenium.webdriver.support import expected_conditions as EC
     from selenium.webdriver.support.ui import WebDriverWait
 
-    wait = WebDriverWait(driver, timeout)
-    wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, picker))).send_keys(str(path))
-    widget = picker.split()[0]
-    wait.until(EC.presence_of_element_located((
-        By.CSS_SELECTOR, f"{widget} [data-testid='stFileChipName'][title={Path(path).name!r}]")))
+    from selenium.common.exceptions import TimeoutException
+
+    chip = (By.CSS_SELECTOR, f"{picker.split()[0]} [data-testid='stFileChipName'][title={Path(path).name!r}]")
+    deadline = time.monotonic() + timeout
+    while True:
+        # a file given to the picker while the page reruns can be lost with the input element it was given to
+        # (seen on a loaded machine: the picker still empty minutes later): then it is given again
+        WebDriverWait(driver, timeout).until(EC.presence_of_element_located((By.CSS_SELECTOR, picker))).send_keys(
+            str(path))
+        try:
+            WebDriverWait(driver, max(1.0, min(30.0, deadline - time.monotonic()))).until(
+                EC.presence_of_element_located(chip))
+            return
+        except TimeoutException:
+            if time.monotonic() >= deadline:
+                raise
+
+
+def click(driver, locator, timeout=120):
+    """Click the element at ``locator`` once it is clickable, again while another element (the page
+    still being drawn) would receive the click."""
+    from selenium.common.exceptions import ElementClickInterceptedException, StaleElementReferenceException
+    from selenium.webdriver.support import expected_conditions as EC
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            WebDriverWait(driver, max(1.0, deadline - time.monotonic())).until(
+                EC.element_to_be_clickable(locator)).click()
+            return
+        except (ElementClickInterceptedException, StaleElementReferenceException):
+            if time.monotonic() >= deadline:
+                raise
+            time.sleep(0.5)
 
 
 def open_view(driver, label, timeout=120):

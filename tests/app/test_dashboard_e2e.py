@@ -147,7 +147,7 @@ def test_verdict_strip_compare_table_and_product_view(tmp_path):
         wait = WebDriverWait(driver, 120)
         driver.get(url)
         dd.open_page(driver, "Catalog")
-        wait.until(lambda d: d.find_elements(By.XPATH, "//button[.//p[text()='Open in the explorer']]"))[0].click()
+        dd.click(driver, (By.XPATH, "(//button[.//p[text()='Open in the explorer']])[1]"))
         strip = wait.until(lambda d: d.find_elements(By.CSS_SELECTOR, ".st-key-verdict_qc"))[0]
         wait.until(lambda _: "QC" in strip.text)
         stages = driver.find_element(By.CSS_SELECTOR, ".st-key-verdict_stages").text
