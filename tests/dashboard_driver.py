@@ -26,6 +26,8 @@ CHROMEDRIVER = os.environ.get("LABKIT_CHROMEDRIVER", "/usr/bin/chromedriver")
 #: does not promise
 LOG_PICKER = ".st-key-log_upload input[type=file]"
 CONFIG_PICKER = ".st-key-cfg_upload input[type=file]"
+#: the column-map picker the Upload page shows once a log is staged
+MAP_PICKER = ".st-key-map_upload input[type=file]"
 #: the explorer's stage table drawn: the compact table inside the views' tabs (whose container carries
 #: the tabs' key, ``view``; the table's own container the key ``stage_table_compact``)
 STAGE_TABLE = ".st-key-view .st-key-stage_table_compact table"
@@ -157,23 +159,51 @@ def upload_and_open_explorer(driver, url, log_path, timeout=120):
     return {"process_s": process_s, "explorer_s": explorer_s}
 
 
+def wait_until_idle(driver, timeout=120, settle=0.5):
+    """Wait until the page is connected to its server and no script run is under way or asked for
+    (the ``data-test-script-state`` and ``data-test-connection-state`` the Streamlit frontend keeps on
+    its root element), and has stayed so for ``settle`` seconds."""
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    state = ("var a = document.querySelector(\"[data-testid='stApp']\");"
+             "return a ? [a.getAttribute('data-test-script-state'), a.getAttribute('data-test-connection-state')]"
+             " : [null, null];")
+    idle_since = [None]
+
+    def settled(d):
+        script, connection = d.execute_script(state)
+        if script != "notRunning" or connection != "CONNECTED":
+            idle_since[0] = None
+            return False
+        idle_since[0] = idle_since[0] or time.monotonic()
+        return time.monotonic() - idle_since[0] >= settle
+
+    WebDriverWait(driver, timeout, poll_frequency=0.1).until(settled)
+
+
 def pick_file(driver, picker, path, timeout=180):
-    """Choose ``path`` in the file picker ``picker`` (:data:`LOG_PICKER` or :data:`CONFIG_PICKER`) and wait
-    until the picker lists it by name: one upload at a time, as a person makes them, so the page's reruns
-    see each file in turn."""
+    """Choose ``path`` in the file picker ``picker`` (:data:`LOG_PICKER`, :data:`CONFIG_PICKER` or :data:`MAP_PICKER`) once the
+    page is idle, and wait until the picker lists it by name: one upload at a time, as a person makes them.
+
+    Streamlit answers a chosen file with the URLs to upload it to; a script run that starts before that
+    answer has left the server's queue clears it (``ForwardMsgQueue.clear`` keeps only lifecycle
+    messages), and the picker then waits for ever.  So the file is given only when no run is under way,
+    and given again (the input emptied first: Chromium fires no change event for the same file twice)
+    when the picker does not list it within 30 s.
+    """
+    from selenium.common.exceptions import TimeoutException
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support import expected_conditions as EC
     from selenium.webdriver.support.ui import WebDriverWait
 
-    from selenium.common.exceptions import TimeoutException
-
     chip = (By.CSS_SELECTOR, f"{picker.split()[0]} [data-testid='stFileChipName'][title={Path(path).name!r}]")
     deadline = time.monotonic() + timeout
     while True:
-        # a file given to the picker while the page reruns can be lost with the input element it was given to
-        # (seen on a loaded machine: the picker still empty minutes later): then it is given again
-        WebDriverWait(driver, timeout).until(EC.presence_of_element_located((By.CSS_SELECTOR, picker))).send_keys(
-            str(path))
+        wait_until_idle(driver, max(1.0, deadline - time.monotonic()))
+        box = WebDriverWait(driver, max(1.0, deadline - time.monotonic())).until(
+            EC.presence_of_element_located((By.CSS_SELECTOR, picker)))
+        driver.execute_script("arguments[0].value = '';", box)
+        box.send_keys(str(path))
         try:
             WebDriverWait(driver, max(1.0, min(30.0, deadline - time.monotonic()))).until(
                 EC.presence_of_element_located(chip))

@@ -141,8 +141,7 @@ def test_a_german_header_log_and_its_column_map_give_the_clis_stages(tmp_path):
         assert "the pack width" in missing.text and "extra_" not in missing.text
         assert not wait.until(EC.presence_of_element_located((By.XPATH, process))).is_enabled()
         driver.save_screenshot(str(shots / "upload_german_unmapped.png"))
-        wait.until(EC.presence_of_element_located((By.CSS_SELECTOR, ".st-key-map_upload input[type=file]"))
-                   ).send_keys(str(cmap))
+        dd.pick_file(driver, dd.MAP_PICKER, cmap)
         wait.until(lambda d: not d.find_elements(By.XPATH, "//*[contains(text(), 'Not yet mapped')]"))
         wait.until(EC.element_to_be_clickable((By.XPATH, process))).click()
         wait.until(EC.presence_of_element_located((By.XPATH, "//*[contains(text(),'Processed ')]")))
