@@ -11,6 +11,7 @@ finds the stored copy.  An uploaded file name is reduced to a safe base name
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import re
@@ -68,15 +69,34 @@ def store_raw(root, name: str, data: bytes) -> tuple[Path, str, bool]:
         if existing:
             return existing[0], sha, False
     path = raw_path(root, sha, name)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    made = [p for p in (path.parent.parent, path.parent) if not p.exists()]
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.chmod(tmp, stat.S_IRUSR | stat.S_IRGRP | stat.S_IROTH)
-    os.replace(tmp, path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, stat.S_IRUSR | stat.S_IRGRP | stat.S_IROTH)
+        os.replace(tmp, path)
+    except OSError as exc:  # a full disk, a folder made read-only: nothing of the attempt is left
+        note = free_space_note(path.parent if path.parent.exists() else root)
+        tmp.unlink(missing_ok=True)
+        for folder in reversed(made):
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise StorageError(f"not stored: {exc.strerror or exc}{'; ' + note if note else ''}", file=path) from None
     return path, sha, True
+
+
+def free_space_note(folder) -> str:
+    """``"12.3 MB free on its file system"`` for ``folder`` (what a user can check with ``df``), or ``""``
+    where the file system cannot say."""
+    try:
+        fs = os.statvfs(folder)
+    except OSError:
+        return ""
+    return f"{fs.f_bavail * fs.f_frsize / 1e6:,.1f} MB free on its file system"
 
 
 def sha256_of(path) -> str:

@@ -31,7 +31,7 @@ from labkit.storage import file_digest
 from labkit.io.source import BLOCK
 from labkit.io.text import Clock, Parts, read_fast
 from labkit.io.writers import (
-    NETCDF_LOCK, commit_file, is_flat, nc_attribute, put_variable, temporary_name, write_netcdf,
+    NETCDF_LOCK, commit_file, is_flat, nc_attribute, netcdf_write_error, put_variable, temporary_name, write_netcdf,
 )
 
 __all__ = ["Prefetch", "FileRange", "SPLIT_MIN_BYTES", "hash_in_background", "split_point", "range_stream",
@@ -347,7 +347,7 @@ class BackgroundNetcdf:
         try:
             closed = self._write()
         except BaseException as exc:  # handed to the caller by finish()
-            self._error = exc
+            self._error = netcdf_write_error(exc, self.path)
         finally:
             NETCDF_LOCK.release()
         if closed and self._digest:

@@ -9,6 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
+from labkit.errors import StorageError
+from labkit.storage import free_space_note
+
 #: Serialises labkit's netCDF/HDF5 access within one process.
 #:
 #: HDF5 (under netCDF4) is not thread-safe, and netCDF4-python releases the GIL
@@ -68,14 +71,45 @@ def atomic_write_bytes(path, data: bytes, sync: bool = True):
                 fh.flush()
                 os.fsync(fh.fileno())
         commit_file(tmp, path)
-    except BaseException:
+    except BaseException as exc:
+        error = netcdf_write_error(exc, path)
         Path(tmp).unlink(missing_ok=True)
+        if error is not exc:
+            raise error from None
         raise
 
 
 def atomic_write_text(path, text: str, sync: bool = True):
     """Write ``text`` as UTF-8 through a temporary file and a rename (see :func:`atomic_write_bytes`)."""
     atomic_write_bytes(path, text.encode("utf-8"), sync)
+
+
+#: below this many free bytes on its file system, a write the netCDF library could not make is put down to
+#: the file system being full
+LOW_SPACE_BYTES = 64 * 2**20
+
+
+def netcdf_write_error(exc: BaseException, path) -> BaseException:
+    """What to raise for ``exc``, raised while writing the netCDF file ``path``.
+
+    netCDF4 reports a write it could not make (a full file system, a file-size limit) as a bare
+    ``RuntimeError("NetCDF: HDF error")``, with no errno: that becomes a
+    :class:`~labkit.errors.StorageError` naming ``path`` and the free space of its file system, which
+    says "no space left" below :data:`LOW_SPACE_BYTES`.  Anything else is returned as it is.  Call it
+    while the partial file is still there (the free space is then the write's).
+    """
+    if not (isinstance(exc, RuntimeError) and str(exc).startswith("NetCDF")):
+        return exc
+    path = Path(path)
+    try:
+        fs = os.statvfs(path.parent)
+        full = fs.f_bavail * fs.f_frsize < LOW_SPACE_BYTES
+    except OSError:
+        full = False
+    room = free_space_note(path.parent)
+    if full:
+        return StorageError(f"not written: no space left ({room})", file=path)
+    return StorageError(f"not written: the netCDF library failed ({exc}{'; ' + room if room else ''})", file=path)
 
 
 def nc_attribute(value):

@@ -10,6 +10,7 @@ import hashlib
 import json
 import os
 import shutil
+import subprocess
 import sys
 import textwrap
 import time
@@ -327,6 +328,84 @@ def test_catalog_export_over_the_catalog_is_refused(tmp_path):
     before = _hashes(db)
     _refused(run_in_process("catalog", "export", "--data", data, "--out", db), "catalog.sqlite", "is the input")
     assert _hashes(db) == before
+
+
+# --- an output that cannot be written ------------------------------------------------------------
+
+SYNTHETIC = SAMPLE / "synthetic_run.tsv.gz"  # its records.nc is ~15 MB
+
+
+@pytest.fixture
+def small_file_system(tmp_path):
+    """A 1 MB tmpfs at ``tmp_path / "small"``, unmounted after; skipped where mounting is not allowed
+    (not root, or a container without the privilege)."""
+    where = tmp_path / "small"
+    where.mkdir()
+    if shutil.which("mount") is None:
+        pytest.skip("no mount command here")
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(where)], capture_output=True,
+                          text=True)
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs here: {done.stderr.strip()[:120]}")
+    try:
+        yield where
+    finally:
+        subprocess.run(["umount", str(where)], check=False)
+
+
+def test_a_full_file_system_is_one_line_and_leaves_no_folder(small_file_system):
+    before = _hashes(SYNTHETIC)
+    out = small_file_system / "run"
+    res = run_in_process("process", SYNTHETIC, "--out", out)
+    _refused(res, str(out / "records.nc"), "not written: no space left", "MB free on its file system")
+    assert not out.exists() and list(small_file_system.iterdir()) == []
+    assert _hashes(SYNTHETIC) == before
+
+
+def test_a_log_the_raw_store_has_no_room_for_is_one_line_and_leaves_nothing(small_file_system):
+    res = run_in_process("catalog", "--data", small_file_system / "data", "add", SYNTHETIC)
+    _refused(res, "synthetic_run.tsv.gz: not stored: No space left on device", "MB free on its file system")
+    assert list((small_file_system / "data" / "raw").iterdir()) == []  # no temporary, no empty folder
+
+
+def _file_size_limit(n_bytes):
+    """What the child runs first: files of at most ``n_bytes``, a longer write failing (EFBIG) rather than
+    killing it."""
+    def limit():
+        import resource
+        import signal
+
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (n_bytes, n_bytes))
+    return limit
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_FSIZE and SIGXFSZ as Linux has them")
+def test_a_write_that_fails_is_one_line_and_leaves_nothing(tmp_path):
+    """Under a file-size limit: netCDF4 says only "NetCDF: HDF error" of the records.nc it could not write, and
+    the line names the file and the free space; the raw store's copy of a log fails the same way."""
+    from cli_runner import run_subprocess
+
+    out = tmp_path / "run"
+    res = run_subprocess("process", SYNTHETIC, "--out", out, preexec_fn=_file_size_limit(2_000_000), timeout=300)
+    _refused(res, str(out / "records.nc"), "not written: the netCDF library failed (NetCDF: HDF error",
+             "MB free on its file system")
+    assert not out.exists()
+    data = tmp_path / "data"
+    res = run_subprocess("catalog", "--data", data, "add", SYNTHETIC, preexec_fn=_file_size_limit(1_000_000),
+                         timeout=300)  # the log is 1.8 MB
+    _refused(res, "synthetic_run.tsv.gz: not stored: File too large")
+    assert list((data / "raw").iterdir()) == []
+
+
+def test_only_the_netcdf_librarys_own_errors_are_put_down_to_the_write(tmp_path):
+    from labkit.errors import StorageError
+    from labkit.io.writers import netcdf_write_error
+
+    for exc in (KeyError("x"), RuntimeError("a bug of ours"), OSError(28, "No space left on device")):
+        assert netcdf_write_error(exc, tmp_path / "records.nc") is exc
+    error = netcdf_write_error(RuntimeError("NetCDF: HDF error"), tmp_path / "records.nc")
+    assert isinstance(error, StorageError) and error.file == tmp_path / "records.nc"
 
 
 # --- qc.json, run.json, stages.csv, records.nc as a hostile user writes them ---------------------
