@@ -89,6 +89,14 @@ def store_raw(root, name: str, data: bytes) -> tuple[Path, str, bool]:
     return path, sha, True
 
 
+def output_failure(exc: OSError, folder) -> StorageError:
+    """The one line for an operating-system error ``exc`` met while writing outputs into ``folder``: its
+    reason, the file it names (else the folder) and the free space there (a full disk is the usual cause)."""
+    note = free_space_note(folder)
+    return StorageError(f"cannot write the outputs: {exc.strerror or exc}{'; ' + note if note else ''}",
+                        file=getattr(exc, "filename", None) or folder)
+
+
 def free_space_note(folder) -> str:
     """``"12.3 MB free on its file system"`` for ``folder`` (what a user can check with ``df``), or ``""``
     where the file system cannot say."""

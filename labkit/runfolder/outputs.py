@@ -17,7 +17,7 @@ import numpy as np
 from labkit.constants import LABKIT_VERSION
 from labkit.errors import _short, RunDataError, StorageError
 from labkit.config import load_schema
-from labkit.storage import folder_is_locked, FolderLock, refuse_overwrite, sha256_of
+from labkit.storage import folder_is_locked, FolderLock, output_failure, refuse_overwrite, sha256_of
 from labkit.io import atomic_write_text, load_netcdf, write_csv, write_netcdf
 from labkit.io.writers import NETCDF_LOCK
 
@@ -680,13 +680,17 @@ class FolderWriter:
         self.written.append(Path(path))
         return Path(path)
 
-    def __exit__(self, kind, *rest):
+    def __exit__(self, kind, value, traceback):
         try:
             if kind is None and self.written:
                 record_files(self.folder, [p.name for p in self.written if p.parent == self.folder],
                              self.command)
+        except OSError as exc:
+            value = exc
         finally:
             self._lock.__exit__(None, None, None)
+        if isinstance(value, OSError) and not isinstance(value, BrokenPipeError):  # a full disk, ...
+            raise output_failure(value, self.folder) from None
         return False
 
 

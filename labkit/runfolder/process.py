@@ -21,7 +21,7 @@ from labkit.runfolder.outputs import (
     write_outputs,
 )
 from labkit.config import load_config, RunConfig
-from labkit.storage import FolderLock
+from labkit.storage import FolderLock, output_failure
 from labkit.io import BackgroundNetcdf, load_column_map, parse_header_cell
 from labkit import errors as _args
 
@@ -224,7 +224,7 @@ def _reduce(ds, meta, config, out, compress, log_path, progress):
         write_outputs(result, meta, config, out, compress, records_writer)
         record_files(out, OUTPUT_FILES, "process", run_inputs(meta, config, log_path), fresh=True)
     except OSError as exc:  # disk full, permissions changed meanwhile, ...
-        raise StorageError(f"cannot write the outputs: {exc.strerror or exc}", file=out) from None
+        raise output_failure(exc, out) from None
     finally:
         records_writer.abort()  # a no-op once finished; removes the temporary file after a failure
     progress("done")
@@ -250,7 +250,7 @@ class _RecordsWriter:
         try:
             self.writer.begin(ds)
         except OSError as exc:
-            raise StorageError(f"cannot write the outputs: {exc.strerror or exc}", file=self.out) from None
+            raise output_failure(exc, self.out) from None
 
     def add(self, ds):
         """The derived variables are final: queue those added since :meth:`begin`."""

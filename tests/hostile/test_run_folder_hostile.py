@@ -380,7 +380,11 @@ def _file_size_limit(n_bytes):
     return limit
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_FSIZE and SIGXFSZ as Linux has them")
+#: the tests that limit a child's file size
+LINUX_LIMITS = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_FSIZE and SIGXFSZ as Linux has them")
+
+
+@LINUX_LIMITS
 def test_a_write_that_fails_is_one_line_and_leaves_nothing(tmp_path):
     """Under a file-size limit: netCDF4 says only "NetCDF: HDF error" of the records.nc it could not write, and
     the line names the file and the free space; the raw store's copy of a log fails the same way."""
@@ -396,6 +400,17 @@ def test_a_write_that_fails_is_one_line_and_leaves_nothing(tmp_path):
                          timeout=300)  # the log is 1.8 MB
     _refused(res, "synthetic_run.tsv.gz: not stored: File too large")
     assert list((data / "raw").iterdir()) == []
+
+
+@LINUX_LIMITS
+def test_a_validation_that_cannot_be_written_is_one_line_and_changes_no_input(run):
+    from cli_runner import run_subprocess
+
+    before = _hashes(run)
+    res = run_subprocess("validate", run, "--against", "analytical", preexec_fn=_file_size_limit(300), timeout=300)
+    _refused(res, f"{run}: cannot write the outputs: File too large", "MB free on its file system")
+    after = _hashes(run)
+    assert {name: sha for name, sha in after.items() if name in before} == before
 
 
 def test_only_the_netcdf_librarys_own_errors_are_put_down_to_the_write(tmp_path):
