@@ -216,6 +216,15 @@ def early_digest(st) -> _EarlyDigest | None:
     return _EARLY.pop(_identity_of(st), None)
 
 
+def file_version(path) -> tuple | None:
+    """What names the version of the file at ``path`` now (device, inode, size, modification time), or None
+    where there is no file: a file rewritten in place or replaced has another."""
+    try:
+        return _identity_of(os.stat(path))
+    except (OSError, ValueError):
+        return None
+
+
 def _identity(path):
     """``(st_dev, st_ino)`` of the file at ``path`` (links followed), or None where there is none."""
     try:

@@ -8,6 +8,7 @@ A run folder holds ``records.nc`` (every record), ``stages.csv`` (one row per ho
 """
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 from typing import Any
@@ -17,7 +18,7 @@ import numpy as np
 from labkit.constants import LABKIT_VERSION
 from labkit.errors import _short, RunDataError, StorageError
 from labkit.config import load_schema
-from labkit.storage import folder_is_locked, FolderLock, output_failure, refuse_overwrite, sha256_of
+from labkit.storage import file_version, folder_is_locked, FolderLock, output_failure, refuse_overwrite, sha256_of
 from labkit.io import atomic_write_text, load_netcdf, write_csv, write_netcdf
 from labkit.io.writers import NETCDF_LOCK
 
@@ -655,6 +656,7 @@ class FolderWriter:
         self.folder, self.command, self.create = Path(folder), command, create
         self.inputs, self.names, self.expect = list(inputs), tuple(names), dict(expect or {})
         self.written: list = []
+        self._versions: dict = {}  # path -> its file_version when added (None: no file then)
         self._lock: Any = None  # the FolderLock, held between __enter__ and __exit__
 
     def __enter__(self):
@@ -676,9 +678,19 @@ class FolderWriter:
         return self
 
     def add(self, path) -> Path:
-        """Note ``path`` (a file of the folder) as written; returns it."""
-        self.written.append(Path(path))
-        return Path(path)
+        """Note ``path`` (a file of the folder, about to be written) as written; returns it."""
+        path = Path(path)
+        self.written.append(path)
+        self._versions.setdefault(path, file_version(path))
+        return path
+
+    def _discard_partial(self) -> None:
+        """After a failure: remove the files the block wrote (their version changed since :meth:`add`), so
+        that no output of a command that did not finish is left for a later reader; untouched files stay."""
+        for path in self.written:
+            if file_version(path) != self._versions.get(path):
+                with contextlib.suppress(OSError):
+                    path.unlink()
 
     def __exit__(self, kind, value, traceback):
         try:
@@ -688,7 +700,11 @@ class FolderWriter:
         except OSError as exc:
             value = exc
         finally:
-            self._lock.__exit__(None, None, None)
+            try:
+                if value is not None:
+                    self._discard_partial()
+            finally:
+                self._lock.__exit__(None, None, None)
         if isinstance(value, OSError) and not isinstance(value, BrokenPipeError):  # a full disk, ...
             raise output_failure(value, self.folder) from None
         return False

@@ -403,14 +403,14 @@ def test_a_write_that_fails_is_one_line_and_leaves_nothing(tmp_path):
 
 
 @LINUX_LIMITS
-def test_a_validation_that_cannot_be_written_is_one_line_and_changes_no_input(run):
+def test_a_validation_that_cannot_be_written_is_one_line_and_leaves_the_folder_as_it_was(run):
     from cli_runner import run_subprocess
 
     before = _hashes(run)
-    res = run_subprocess("validate", run, "--against", "analytical", preexec_fn=_file_size_limit(300), timeout=300)
+    res = run_subprocess("validate", run, "--against", "analytical", preexec_fn=_file_size_limit(100_000),
+                         timeout=300)  # validation.csv is under 1 kB, report.html over 1 MB
     _refused(res, f"{run}: cannot write the outputs: File too large", "MB free on its file system")
-    after = _hashes(run)
-    assert {name: sha for name, sha in after.items() if name in before} == before
+    assert _hashes(run) == before  # the validation.csv it wrote before report.html failed is removed again
 
 
 def test_only_the_netcdf_librarys_own_errors_are_put_down_to_the_write(tmp_path):
